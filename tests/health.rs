@@ -4,7 +4,7 @@
 
 use host_sim::scenario::Scenario;
 use host_sim::world::{run, run_observed, sample_start, MathChoice, PlannerCall, Run};
-use mpc_core::{Agent, Control, Libm, NoTerminal, Observation, Planner, State, Weights};
+use mpc_core::{Agent, Control, Driving, Libm, NoTerminal, Observation, Planner, State, Weights};
 
 /// Starts per scenario.
 const STARTS: u64 = 150;
@@ -28,17 +28,21 @@ fn replay<const L: usize, const N: usize>(call: &PlannerCall<'_>) -> (f32, f32) 
         others,
     };
     let w = Weights::<L>::from_slice(call.weights).expect("weights");
-    let mut p = Planner::<5, L, N, Libm>::new(call.model, call.config.clone());
+    let mut p = Planner::<5, L, N, Libm>::new(
+        call.model,
+        Driving::new(call.driving.0, call.driving.1),
+        call.config.clone(),
+    );
     let u = p.step(&obs, &w).expect("no step is refused");
     assert_eq!([u.acc, u.steer], call.control, "replay equals the rollout");
-    let plan = *p.plan();
+    let plan = *p.best_plan();
     let biggest = plan
         .iter()
         .map(|u| u.acc.abs().max(u.steer.abs()))
         .fold(0.0f32, f32::max);
     assert!(plan.iter().all(Control::is_finite), "plan {plan:?}");
     let (_, g) = p
-        .cost_and_gradient(&obs, &w, &NoTerminal, &plan)
+        .observed_cost_and_gradient(&obs, &w, &NoTerminal, &plan)
         .expect("gradient");
     assert!(g.iter().all(Control::is_finite), "gradient {g:?}");
     let worst = g

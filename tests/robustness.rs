@@ -4,7 +4,7 @@
 //! documented safe control; nothing panics.
 
 use mpc_core::{
-    safe_control, Agent, Combine, Config, Control, Fast, Fault, Libm, Math, Mixed, Model,
+    safe_control, Agent, Combine, Config, Control, Driving, Fast, Fault, Libm, Math, Mixed, Model,
     Observation, PlanIndexing, Planner, State, Weights,
 };
 use proptest::prelude::*;
@@ -58,7 +58,7 @@ fn config(
     warm: bool,
     expectation: bool,
     from_now: bool,
-) -> Config {
+) -> (Config, Driving<3, 1>) {
     let mut c = Config::paper();
     c.iterations = iterations;
     c.learning_rate = lr;
@@ -67,21 +67,21 @@ fn config(
         let _ = c.inits.push(Control::new(u[0], u[1]));
     }
     c.warm_start = warm;
-    c.collision = if expectation {
+    let collision = if expectation {
         Combine::Expectation
     } else {
         Combine::Max
     };
-    c.plan_indexing = if from_now {
+    let plan_indexing = if from_now {
         PlanIndexing::FromNow
     } else {
         PlanIndexing::FromStart
     };
-    c
+    (c, Driving::new(collision, plan_indexing))
 }
 
 fn step3<M: Math<R = f32>>(
-    config: Config,
+    (config, driving): (Config, Driving<3, 1>),
     robot: State,
     human: State,
     w: Weights<3>,
@@ -90,7 +90,7 @@ fn step3<M: Math<R = f32>>(
     t: u32,
 ) -> Result<(), TestCaseError> {
     let model = Model::paper(1.0);
-    let mut planner = Planner::<5, 3, 1, M>::new(model, config);
+    let mut planner = Planner::<5, 3, 1, M>::new(model, driving, config);
     let obs = Observation {
         t,
         robot,
@@ -143,7 +143,7 @@ proptest! {
     ) {
         // Two lanes, two hypotheses, the paper's planner: a NaN never leaks out.
         let model = Model::paper(1.2);
-        let mut planner = Planner::<5, 2, 2, Libm>::new(model, Config::paper());
+        let mut planner = Planner::<5, 2, 2, Libm>::new(model, Driving::paper(), Config::paper());
         let a = [Control::new(0.0, 0.0), Control::new(0.7, 2.7)];
         let obs = Observation {
             t: 0,

@@ -8,7 +8,9 @@
 
 #![allow(clippy::suspicious_arithmetic_impl)] // the operators count, then compute
 
-use mpc_core::{Agent, Config, Control, Math, Model, Observation, Planner, Real, State, Weights};
+use mpc_core::{
+    Agent, Config, Control, Driving, Math, Model, Observation, Planner, Real, State, Weights,
+};
 use std::cell::Cell;
 use std::cmp::Ordering;
 use std::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
@@ -168,7 +170,8 @@ fn stated(n: u64) -> (u64, u64) {
 
 fn scenario1(robot: [f32; 4], human: [f32; 4], w: [f32; 7]) -> Counts {
     let model = Model::paper(1.0).cast::<Counted>();
-    let mut p = Planner::<5, 3, 1, CountingMath>::new(model, Config::paper().cast());
+    let mut p =
+        Planner::<5, 3, 1, CountingMath>::new(model, Driving::paper(), Config::paper().cast());
     let obs = Observation {
         t: 0,
         robot: state(robot),
@@ -183,7 +186,8 @@ fn scenario1(robot: [f32; 4], human: [f32; 4], w: [f32; 7]) -> Counts {
 
 fn scenario3(robot: [f32; 4], human: [f32; 4]) -> Counts {
     let model = Model::paper(1.2).cast::<Counted>();
-    let mut p = Planner::<5, 2, 2, CountingMath>::new(model, Config::paper().cast());
+    let mut p =
+        Planner::<5, 2, 2, CountingMath>::new(model, Driving::paper(), Config::paper().cast());
     let a: Vec<Control<Counted>> = [[0.0, 0.0], [0.7, 2.7], [0.0, 0.0], [0.0, -2.7]]
         .iter()
         .map(|u| Control::new(c(u[0]), c(u[1])))

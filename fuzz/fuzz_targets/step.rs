@@ -7,7 +7,7 @@
 
 use libfuzzer_sys::fuzz_target;
 use mpc_core::{
-    safe_control, Agent, Combine, Config, Control, Fast, Libm, Math, Mixed, Model, Observation,
+    Driving, safe_control, Agent, Combine, Config, Control, Fast, Libm, Math, Mixed, Model, Observation,
     PlanIndexing, Planner, State, Weights,
 };
 
@@ -63,12 +63,12 @@ fn run<M: Math<R = f32>>(input: &mut Input<'_>) {
     config.learning_rate = input.f32();
     let flags = input.byte();
     config.warm_start = flags & 1 != 0;
-    config.collision = if flags & 2 != 0 {
+    let collision = if flags & 2 != 0 {
         Combine::Expectation
     } else {
         Combine::Max
     };
-    config.plan_indexing = if flags & 4 != 0 {
+    let plan_indexing = if flags & 4 != 0 {
         PlanIndexing::FromNow
     } else {
         PlanIndexing::FromStart
@@ -97,7 +97,7 @@ fn run<M: Math<R = f32>>(input: &mut Input<'_>) {
         input.f32(),
         input.f32(),
     );
-    let mut planner = Planner::<5, 3, 2, M>::new(model, config);
+    let mut planner = Planner::<5, 3, 2, M>::new(model, Driving::new(collision, plan_indexing), config);
     let obs = Observation {
         t,
         robot,

@@ -55,8 +55,8 @@
 use crate::scenario::Scenario;
 use crate::world::{run_observed, MathChoice, PlannerCall, Run, HORIZONS};
 use mpc_core::{
-    Agent, Combine, Config, Control, Fast, Libm, Math, Mixed, Model, Observation, PlanIndexing,
-    Planner, State, Weights,
+    Agent, Combine, Config, Control, Driving, Fast, Libm, Math, Mixed, Model, Observation,
+    PlanIndexing, Planner, State, Weights,
 };
 use std::fmt::{self, Write as _};
 
@@ -99,6 +99,8 @@ pub struct Trace {
     pub model: Model<f32>,
     /// The planner's configuration.
     pub config: Config<f32>,
+    /// The driving cost's options (collision combination and plan indexing).
+    pub driving: (Combine, PlanIndexing),
     /// The weights passed to every step, in feature order (the planner normalizes them).
     pub weights: Vec<f32>,
     /// Each agent's known control plan `[acc, steer]` (empty: constant velocity).
@@ -114,6 +116,7 @@ struct Setup {
     outcome: String,
     model: Model<f32>,
     config: Config<f32>,
+    driving: (Combine, PlanIndexing),
     weights: Vec<f32>,
     plans: Vec<Vec<[f32; 2]>>,
 }
@@ -170,6 +173,7 @@ impl Trace {
                 outcome: call.outcome.to_owned(),
                 model: call.model,
                 config: call.config.clone(),
+                driving: call.driving,
                 weights: call.weights.to_vec(),
                 plans: call.agents.iter().map(|a| a.plan.clone()).collect(),
             };
@@ -221,6 +225,7 @@ impl Trace {
             agents: chosen.plans.len(),
             model: chosen.model,
             config: chosen.config,
+            driving: chosen.driving,
             weights: chosen.weights,
             plans: chosen.plans,
             steps: steps
@@ -277,8 +282,8 @@ impl Trace {
             c.iterations,
             hex(c.learning_rate),
             c.warm_start,
-            collision_name(c.collision),
-            indexing_name(c.plan_indexing)
+            collision_name(self.driving.0),
+            indexing_name(self.driving.1)
         )?;
         for u in &c.inits {
             writeln!(out, "init {} {}", hex(u.acc), hex(u.steer))?;
@@ -381,8 +386,6 @@ impl Trace {
         config.iterations = iterations;
         config.learning_rate = learning_rate;
         config.warm_start = warm_start;
-        config.collision = collision;
-        config.plan_indexing = plan_indexing;
         config.inits.clear();
         while lines.peek_keyword() == Some("init") {
             let mut r = lines.record("init")?;
@@ -465,6 +468,7 @@ impl Trace {
             agents,
             model,
             config,
+            driving: (collision, plan_indexing),
             weights,
             plans,
             steps,
@@ -530,7 +534,9 @@ impl Trace {
                 plans.len()
             )));
         }
-        let mut planner = Planner::<K, L, N, M>::new(self.model, self.config.clone());
+        let (collision, plan_indexing) = self.driving;
+        let driving = Driving::new(collision, plan_indexing);
+        let mut planner = Planner::<K, L, N, M>::new(self.model, driving, self.config.clone());
         let mut out = Vec::with_capacity(self.steps.len());
         for s in &self.steps {
             if s.agents.len() != N {

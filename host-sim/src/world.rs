@@ -11,8 +11,8 @@
 use crate::rng::Rng;
 use crate::scenario::{Scenario, REMOVED};
 use mpc_core::{
-    feature_name, features::feature_values, Agent, Combine, Config, Control, Libm, Libm64, Math,
-    Model, Observation, Other, Planner, Real, State, TerminalCost, Weights,
+    feature_name, features::feature_values, Agent, Combine, Config, Control, Driving, Libm, Libm64,
+    Math, Model, Observation, Other, PlanIndexing, Planner, Real, State, TerminalCost, Weights,
 };
 #[cfg(test)]
 mod tests;
@@ -261,6 +261,8 @@ pub struct PlannerCall<'a> {
     pub model: Model<f32>,
     /// The planner's configuration.
     pub config: &'a Config<f32>,
+    /// The driving cost's options (collision combination and plan indexing).
+    pub driving: (Combine, PlanIndexing),
     /// The weights passed to the step, in feature order (before its normalization).
     pub weights: &'a [f32],
     /// The time step.
@@ -481,9 +483,8 @@ where
         let _ = config.inits.push(Control::new(u[0] as f32, u[1] as f32));
     }
     config.warm_start = sc.planner.warm_start;
-    config.collision = sc.collision();
-    config.plan_indexing = sc.plan_indexing();
     let config = config.cast::<M::R>();
+    let driving = Driving::<L, N>::new(sc.collision(), sc.plan_indexing());
 
     let weights_r: Vec<M::R> = run.weights.iter().map(|w| M::R::lit(*w)).collect();
     let weights = Weights::<L, M::R>::from_slice(&weights_r).unwrap_or_default();
@@ -499,7 +500,7 @@ where
     let mut planner_steps = 0;
     let mut results = Vec::new();
     for (choice, probability, name) in outcomes(sc) {
-        let mut planner = Planner::<K, L, N, M>::new(model, config.clone());
+        let mut planner = Planner::<K, L, N, M>::new(model, driving, config.clone());
         let mut cars = world_cars::<M::R>(sc, N);
         let mut robot = State::from_array(run.start.map(|x| M::R::lit(f64::from(x))));
         let mut total = 0.0f64;
@@ -559,6 +560,7 @@ where
                     outcome: &name,
                     model: model.cast::<f32>(),
                     config: &observed_config,
+                    driving: (driving.collision, driving.plan_indexing),
                     weights: &observed_weights,
                     t: obs.t,
                     robot: state_f32(&robot),
@@ -664,7 +666,7 @@ fn step_planner<const K: usize, const L: usize, const N: usize, M: Math>(
     obs: &Observation<'_, N, M::R>,
     weights: &Weights<L, M::R>,
     terminal: Option<&(dyn TerminalCost<f32> + Sync)>,
-) -> Result<Control<M::R>, mpc_core::Fault<M::R>> {
+) -> Result<Control<M::R>, mpc_core::Fault<Control<M::R>>> {
     match terminal {
         Some(t) => {
             // Only reached with f32 math (checked in `run`).

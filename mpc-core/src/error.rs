@@ -1,6 +1,6 @@
 //! What can go wrong in a step, and what the controller does then.
 
-use crate::model::Control;
+use crate::driving::Control;
 use crate::real::Real;
 use core::fmt;
 
@@ -24,6 +24,11 @@ pub enum Error {
     ZeroWeights,
     /// A weight vector had the wrong number of entries.
     WrongFeatureCount,
+    /// A vector (state, control) was given with the wrong number of entries.
+    WrongLength,
+    /// The cost's context (a reference, other agents) has a NaN or infinite entry or is
+    /// otherwise unusable.
+    InvalidContext,
     /// The configuration asks for zero gradient iterations.
     ZeroIterations,
     /// The learning rate is NaN, infinite, zero or negative.
@@ -32,7 +37,7 @@ pub enum Error {
     NoInitializations,
     /// An initial control is NaN or infinite.
     NonFiniteInitialization,
-    /// A model constant is not finite or out of its range (see [`crate::Model::is_valid`]).
+    /// A plant constant is not finite or out of its range (see [`crate::Plant::validate`]).
     InvalidModel,
     /// Every candidate plan ended with a non-finite cost or control: the input was finite
     /// but so extreme that the prediction overflowed.
@@ -50,6 +55,8 @@ impl Error {
             Error::NonFiniteWeights => "a cost weight is not finite",
             Error::ZeroWeights => "all cost weights are zero",
             Error::WrongFeatureCount => "the weight vector has the wrong number of features",
+            Error::WrongLength => "a vector has the wrong number of entries",
+            Error::InvalidContext => "the cost's context is not finite or out of range",
             Error::ZeroIterations => "the planner is configured with zero iterations",
             Error::InvalidLearningRate => "the learning rate is not a finite positive number",
             Error::NoInitializations => "the planner has no initialization to start from",
@@ -68,7 +75,7 @@ impl fmt::Display for Error {
 
 impl core::error::Error for Error {}
 
-/// The control the step returns with every error: brake at half the maximum
+/// The car's control with every error: brake at half the maximum
 /// deceleration (`acc = -4`) and hold the heading (`steer = 0`). It is finite and inside
 /// the paper's control limits; a caller with a better fallback can use its own.
 pub fn safe_control<R: Real>() -> Control<R> {
@@ -78,18 +85,20 @@ pub fn safe_control<R: Real>() -> Control<R> {
     }
 }
 
-/// A failed step: why, and the safe control to apply instead.
+/// A failed step: why, and the plant's safe control `U` to apply instead (the car's
+/// [`Control`] unless said).
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Fault<R = f32> {
+pub struct Fault<U = Control<f32>> {
     /// What went wrong.
     pub error: Error,
-    /// The control to apply: always [`safe_control`].
-    pub control: Control<R>,
+    /// The control to apply: always the plant's safe control ([`safe_control`] for the
+    /// car).
+    pub control: U,
 }
 
-impl<R: Real> Fault<R> {
-    /// The fault for `error`, with the safe control.
+impl<R: Real> Fault<Control<R>> {
+    /// The car's fault for `error`, with its safe control.
     pub fn new(error: Error) -> Self {
         Self {
             error,
@@ -98,10 +107,10 @@ impl<R: Real> Fault<R> {
     }
 }
 
-impl<R> fmt::Display for Fault<R> {
+impl<U> fmt::Display for Fault<U> {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(f, "{} (applying the safe control)", self.error)
     }
 }
 
-impl<R: fmt::Debug> core::error::Error for Fault<R> {}
+impl<U: fmt::Debug> core::error::Error for Fault<U> {}

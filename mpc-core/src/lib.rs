@@ -1,12 +1,23 @@
 //! `mpc-core`: the model predictive controller of ocd-mpc, for microcontrollers.
 //!
 //! The controller of the paper "Optimal Cost Design for Model Predictive Control" (Jain,
-//! Chan, Brown, Dragan; L4DC 2021) on the paper's driving model: a car with friction and
-//! control limits, a cost linear in smooth features (speed, lanes, nearest lane,
-//! collision bump, road edge), other cars predicted with constant velocity or a known
-//! plan, hypotheses with probabilities. Each step it runs a fixed number of exact
-//! gradient steps from a fixed set of initializations and returns the first control of
-//! the best plan.
+//! Chan, Brown, Dragan; L4DC 2021), written once for any plant. Each step it runs a
+//! fixed number of exact gradient steps on the predicted cost — a linear combination of
+//! named features at each predicted step — from a fixed set of initializations and
+//! returns the first control of the best plan.
+//!
+//! - [`Mpc`] is the planner, generic over a [`Plant`] (state and control vectors,
+//!   dynamics, control limits, safe control, the pull-back of a gradient through one
+//!   step) and its stage [`Cost`] (named features with linear weights, and the context
+//!   it needs each step). Sizes are const generics; all memory is in the planner value.
+//! - A plant that writes only its dynamics ([`Dynamics`]) and features ([`AutoCost`])
+//!   generically over [`Real`] gets exact derivatives from forward-mode dual numbers
+//!   ([`autodiff`]); [`check::check_gradient`] checks any plant's derivatives against
+//!   central differences.
+//! - The paper's car is one plant ([`driving`]): [`Model`] with hand-written
+//!   derivatives, the [`Driving`] features, other cars and hypotheses, and
+//!   [`Planner`], the alias of [`Mpc`] for them. The model is written down in the
+//!   repository's `docs/model.md`.
 //!
 //! `#![no_std]`, no `alloc`, no default features: the same code runs in the simulator
 //! and on a Cortex-M4F (`thumbv7em-none-eabihf`), and with the default math ([`Libm`])
@@ -17,11 +28,11 @@
 //! One control step of the paper's scenario 1 from its nominal start:
 //!
 //! ```
-//! use mpc_core::{Agent, Config, Control, Model, Observation, Planner, State, Weights};
+//! use mpc_core::{Agent, Config, Control, Driving, Model, Observation, Planner, State, Weights};
 //! use core::f32::consts::FRAC_PI_2;
 //!
 //! // Horizon 5, three lanes, one other car. `new` is a `const fn`: this can be a `static`.
-//! let mut planner = Planner::<5, 3, 1>::new(Model::paper(1.0), Config::paper());
+//! let mut planner = Planner::<5, 3, 1>::new(Model::paper(1.0), Driving::paper(), Config::paper());
 //! let obs = Observation {
 //!     t: 0,
 //!     robot: State::new(0.0, -0.9, 0.8, FRAC_PI_2),
@@ -34,6 +45,10 @@
 //! assert!(u.steer.abs() < 1e-3, "the true cost keeps to the centre lane");
 //! ```
 //!
+//! A plant of your own goes through the same planner; see [`autodiff`] for a complete
+//! example and the repository's `examples/` for one that goes through the simulator, the
+//! tuner and the firmware.
+//!
 //! # The real-time promise
 //!
 //! - **Fixed work.** A step runs exactly `inits × (iterations + 1)` forward passes and
@@ -43,14 +58,18 @@
 //!   The work that does vary is bounded: the collision bump and the road-edge step call
 //!   `exp` only where they are non-zero, so a step costs at most the figures below and
 //!   less where cars are far apart.
-//! - **No allocation.** All buffers are fields of [`Planner`], sized by `K`, `L` and `N`
-//!   at compile time; a step touches nothing else but its stack (under 1 KiB).
+//! - **No allocation.** All buffers are fields of [`Mpc`], sized by the horizon `K` and
+//!   the plant's and cost's types at compile time; a step touches nothing else but its stack (under 1 KiB).
 //! - **No panic.** The crate denies `unwrap`, `expect`, `panic!`, unchecked indexing and
 //!   `unreachable!` (clippy lints in `Cargo.toml`). Bad input — NaN or infinite states,
 //!   zero or non-finite weights, zero iterations, a bad learning rate — returns a
-//!   [`Fault`] with the documented [`safe_control`]; a finite input whose prediction
-//!   overflows returns [`Error::NumericalFailure`] with the same. A returned control is
-//!   always finite and inside the control limits.
+//!   [`Fault`] with the plant's safe control ([`safe_control`] for the car); a finite
+//!   input whose prediction overflows returns [`Error::NumericalFailure`] with the same.
+//!   A returned control is always finite and inside the control limits.
+//!
+//! These hold for every plant whose own functions (dynamics, features, pull-back) are
+//! total — no panicking index, no unbounded loop; the planner adds no loop that depends
+//! on the data.
 //!
 //! ## Operations per step
 //!
@@ -105,23 +124,35 @@
 #[macro_use]
 mod fmt;
 
+pub mod autodiff;
+pub mod check;
+pub mod driving;
 mod error;
-pub mod features;
 pub mod math;
-mod model;
-mod planner;
+mod mpc;
+pub mod plant;
 mod real;
 pub mod terminal;
 pub mod tuned;
+pub mod vector;
 
+pub use autodiff::{Auto, AutoCost, AutoFeatures, Dual, Dynamics};
+pub use driving::{
+    feature_name, Agent, Combine, Control, Driving, FeatureParams, FeatureVec, Features, Model,
+    Observation, Other, PlanIndexing, Planner, State, Weights,
+};
 pub use error::{safe_control, Error, Fault};
-pub use features::{feature_name, Combine, FeatureParams, FeatureVec, Features, Other, Weights};
 pub use math::{DefaultMath, Libm, Libm64, Math, MathName};
 #[cfg(feature = "micromath")]
 pub use math::{Fast, Mixed};
-pub use model::{Control, Model, State};
-pub use planner::{
-    Agent, Config, CostGradient, Observation, PlanIndexing, Planner, StepInfo, MAX_INITS,
-};
+pub use mpc::{Config, CostGradient, Mpc, StepInfo, MAX_INITS};
+pub use nalgebra::{SMatrix, SVector};
+pub use plant::{Cost, Plant, StageEval};
 pub use real::Real;
 pub use terminal::{Axis, GridTable, NoTerminal, TerminalCost};
+pub use vector::{normalized, Vector};
+
+/// The car's feature functions, as before the plant seam (`features::feature_values`).
+pub mod features {
+    pub use crate::driving::feature_values;
+}

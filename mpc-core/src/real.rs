@@ -14,6 +14,7 @@ use core::ops::{Add, AddAssign, Div, Mul, MulAssign, Neg, Sub, SubAssign};
 /// is independent of the number type.
 pub trait Real:
     Copy
+    + 'static
     + Debug
     + Default
     + PartialOrd

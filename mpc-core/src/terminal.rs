@@ -5,24 +5,26 @@
 //! multilinearly. Its values come from outside (the tuner computes them by value
 //! iteration); the table is a plain array, so it can live in flash as a `static`.
 
-use crate::model::State;
+use crate::driving::State;
 use crate::real::Real;
+use crate::vector::Vector;
 
-/// A cost on the final predicted state, with its gradient.
-pub trait TerminalCost<R: Real> {
+/// A cost on the final predicted state `X` (the car's [`State`] unless said), with its
+/// gradient.
+pub trait TerminalCost<R: Real, X = State<R>> {
     /// The value at state `x` reached at absolute time step `t`, and its gradient with
-    /// respect to `[px, py, v, h]`.
-    fn value_grad(&self, x: &State<R>, t: u32) -> (R, State<R>);
+    /// respect to the state.
+    fn value_grad(&self, x: &X, t: u32) -> (R, X);
 }
 
 /// No terminal cost (the paper's default).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub struct NoTerminal;
 
-impl<R: Real> TerminalCost<R> for NoTerminal {
+impl<R: Real, X: Vector<R>> TerminalCost<R, X> for NoTerminal {
     #[inline(always)]
-    fn value_grad(&self, _x: &State<R>, _t: u32) -> (R, State<R>) {
-        (R::ZERO, State::default())
+    fn value_grad(&self, _x: &X, _t: u32) -> (R, X) {
+        (R::ZERO, X::ZERO)
     }
 }
 

@@ -3,7 +3,7 @@
 //! scenario, of the planner's weight type, in feature order. Pass one to
 //! [`crate::Planner::step`] as the weights.
 
-use crate::features::Weights;
+use crate::driving::Weights;
 
 /// Scenario `finite-horizon`, tuned by cmaes (85 evaluations on 7 start(s), seed 1, mixed math).
 /// Fitness (mean true cost): best 0.016103811652491067, true weights 0.14641577248195453 (89.0 % lower).

@@ -90,8 +90,8 @@ extern crate std;
 use core::ffi::{c_char, c_void, CStr};
 use core::mem::{align_of, offset_of, size_of};
 use mpc_core::{
-    safe_control, Agent, Config, Control, Error, FeatureVec, Libm, Model, Observation, Planner,
-    State,
+    safe_control, Agent, Config, Control, Driving, Error, FeatureVec, Libm, Model, Observation,
+    Planner, State,
 };
 
 /// The planner's horizon: the number of predicted steps (both shapes).
@@ -421,7 +421,7 @@ unsafe fn init<const L: usize, const N: usize>(mem: *mut c_void, len: usize, v_t
     if !model.is_valid() {
         return OCD_ERR_INVALID_MODEL;
     }
-    let planner = Planner::new(model, Config::paper());
+    let planner = Planner::new(model, Driving::paper(), Config::paper());
     // SAFETY: `slot` is non-null and aligned (checked), and the caller promises `len`
     // writable bytes there, which is at least the size of a `Slot` (checked).
     unsafe {

@@ -12,7 +12,7 @@ use core::f32::consts::FRAC_PI_2;
 use core::ffi::{c_void, CStr};
 use core::mem::{align_of, size_of, size_of_val};
 use mpc_core::{
-    safe_control, Agent, Config, Control, FeatureVec, Libm, Model, Observation, Planner,
+    safe_control, Agent, Config, Control, Driving, FeatureVec, Libm, Model, Observation, Planner,
 };
 use mpc_ffi::*;
 
@@ -135,7 +135,8 @@ fn steps_equal_the_core_planner_for_both_shapes() {
         },
     ];
     let core_plan: Vec<Control> = plan.iter().map(|&u| u.into()).collect();
-    let mut core = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut core =
+        Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let w = FeatureVec::<3>::from_slice(&W1).unwrap();
     for (t, px) in [(0u32, 0.0f32), (1, 0.04), (2, -0.07)] {
         let mut obs = obs1();
@@ -207,7 +208,8 @@ fn steps_equal_the_core_planner_for_both_shapes() {
     let status = unsafe { ocd_l2n2_step(as_mem(&mut *mem), &obs, W3.as_ptr(), W3.len(), &mut u) };
     let ca: Vec<Control> = pa.iter().map(|&u| u.into()).collect();
     let cb: Vec<Control> = pb.iter().map(|&u| u.into()).collect();
-    let mut core = Planner::<5, 2, 2, Libm>::new(Model::paper(1.2), Config::paper());
+    let mut core =
+        Planner::<5, 2, 2, Libm>::new(Model::paper(1.2), Driving::paper(), Config::paper());
     let want = core
         .step(
             &Observation {

@@ -17,7 +17,7 @@
 
 use core::f32::consts::FRAC_PI_2;
 use mpc_core::{
-    Agent, Config, Control, Error, FeatureVec, Libm, Model, Observation, Planner, State,
+    Agent, Config, Control, Driving, Error, FeatureVec, Libm, Model, Observation, Planner, State,
 };
 use mpc_ffi::*;
 use std::env;
@@ -178,7 +178,7 @@ fn outcome(r: Result<Control, mpc_core::Fault>) -> (i32, Control) {
 #[test]
 fn scenario1_closed_loop_matches_rust_bit_for_bit() {
     let model = Model::paper(1.0);
-    let mut planner = Planner::<5, 3, 1, Libm>::new(model, Config::paper());
+    let mut planner = Planner::<5, 3, 1, Libm>::new(model, Driving::paper(), Config::paper());
     let w = FeatureVec::<3>::from_slice(&W1).unwrap();
     let mut robot = State::new(0.0, -0.9, 0.8, FRAC_PI_2);
     let mut human = State::new(0.0, -0.6, 0.5, FRAC_PI_2);
@@ -203,7 +203,7 @@ fn scenario1_closed_loop_matches_rust_bit_for_bit() {
 #[test]
 fn scenario3_hypotheses_with_plans_match_rust_bit_for_bit() {
     let model = Model::paper(1.2);
-    let mut planner = Planner::<5, 2, 2, Libm>::new(model, Config::paper());
+    let mut planner = Planner::<5, 2, 2, Libm>::new(model, Driving::paper(), Config::paper());
     let w = FeatureVec::<2>::from_slice(&W3).unwrap();
     let mut robot = State::new(0.0, -0.9, 1.0, FRAC_PI_2);
     let mut a = State::new(0.0, -0.7, 0.8, FRAC_PI_2);
@@ -255,7 +255,9 @@ fn error_paths_from_c_give_their_codes_and_the_safe_control() {
     };
     // What mpc-core says about the inputs the C program spoils.
     let core = |obs: &Observation<'_, 1>, w: &FeatureVec<3>| {
-        outcome(Planner::<5, 3, 1, Libm>::new(model, Config::paper()).step(obs, w))
+        outcome(
+            Planner::<5, 3, 1, Libm>::new(model, Driving::paper(), Config::paper()).step(obs, w),
+        )
     };
     let nan_plan = [Control::zero(), Control::new(f32::NAN, 0.0)];
     let mut nan_state = nominal;

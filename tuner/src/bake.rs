@@ -144,7 +144,7 @@ pub fn rust_module(baked: &[Baked], command: &str) -> String {
         "//! Tuned surrogate cost weights, baked from tuner results: one constant per\n\
          //! scenario, of the planner's weight type, in feature order. Pass one to\n\
          //! [`crate::Planner::step`] as the weights.\n\n\
-         use crate::features::Weights;\n",
+         use crate::driving::Weights;\n",
     );
     for b in baked {
         let w = weights_f32(b);

@@ -1,11 +1,11 @@
-//! The car: its state, its control and its dynamics (SCENARIOS.md, "Car state, control,
-//! dynamics").
+//! The car: its state, its control and its dynamics (docs/model.md, "Dynamics").
 //!
 //! Names follow the paper: `x = [px, py, v, h]` is position, speed and heading
 //! (`h = pi/2` drives in `+y`), `u = [acc, steer]` with `steer` the heading rate.
 
 use crate::math::Math;
 use crate::real::Real;
+use crate::vector::Vector;
 
 /// A car's state `[px, py, v, h]`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -55,6 +55,41 @@ impl<R: Real> State<R> {
     }
 }
 
+impl<R: Real> Vector<R> for State<R> {
+    const LEN: usize = 4;
+    const ZERO: Self = Self::new(R::ZERO, R::ZERO, R::ZERO, R::ZERO);
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Option<R> {
+        match i {
+            0 => Some(self.px),
+            1 => Some(self.py),
+            2 => Some(self.v),
+            3 => Some(self.h),
+            _ => None,
+        }
+    }
+
+    #[inline(always)]
+    fn get_mut(&mut self, i: usize) -> Option<&mut R> {
+        match i {
+            0 => Some(&mut self.px),
+            1 => Some(&mut self.py),
+            2 => Some(&mut self.v),
+            3 => Some(&mut self.h),
+            _ => None,
+        }
+    }
+
+    #[inline(always)]
+    fn add_assign(&mut self, g: &Self) {
+        self.px += g.px;
+        self.py += g.py;
+        self.v += g.v;
+        self.h += g.h;
+    }
+}
+
 /// A control `[acc, steer]`.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -91,6 +126,35 @@ impl<R: Real> Control<R> {
             acc: S::lit(self.acc.to_f64()),
             steer: S::lit(self.steer.to_f64()),
         }
+    }
+}
+
+impl<R: Real> Vector<R> for Control<R> {
+    const LEN: usize = 2;
+    const ZERO: Self = Self::zero();
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Option<R> {
+        match i {
+            0 => Some(self.acc),
+            1 => Some(self.steer),
+            _ => None,
+        }
+    }
+
+    #[inline(always)]
+    fn get_mut(&mut self, i: usize) -> Option<&mut R> {
+        match i {
+            0 => Some(&mut self.acc),
+            1 => Some(&mut self.steer),
+            _ => None,
+        }
+    }
+
+    #[inline(always)]
+    fn sub_scaled(&mut self, s: R, g: &Self) {
+        self.acc -= s * g.acc;
+        self.steer -= s * g.steer;
     }
 }
 
@@ -208,9 +272,9 @@ impl<R: Real> Model<R> {
     }
 }
 
-/// What the reverse pass needs to know about one step of the dynamics.
+/// What the reverse pass needs to know about one step of the car's dynamics.
 #[derive(Clone, Copy, Debug, Default)]
-pub(crate) struct Tape<R> {
+pub struct Tape<R> {
     /// `sin h` of the state the step started from.
     pub s: R,
     /// `cos h` of the state the step started from.

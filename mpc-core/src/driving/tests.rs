@@ -2,9 +2,8 @@
 //! behaviour, bad input, and determinism.
 
 use super::*;
-use crate::features::Weights;
 use crate::math::{Libm, Libm64};
-use crate::model::{Control, Model, State};
+use crate::terminal::NoTerminal;
 use core::f64::consts::FRAC_PI_2;
 
 /// A small deterministic generator (xorshift64*), enough to spread test points.
@@ -66,7 +65,7 @@ fn central_differences<const L: usize, const N: usize, T: TerminalCost<f64>>(
                     }
                 }
                 planner
-                    .cost_and_gradient(obs, w, terminal, &p)
+                    .observed_cost_and_gradient(obs, w, terminal, &p)
                     .map(|r| r.0)
                     .unwrap_or(f64::NAN)
             };
@@ -111,8 +110,9 @@ struct Tally {
 fn check_three_lanes(cases: usize, seed: u64) -> Tally {
     let mut g = Gen(seed);
     let model = Model::paper(1.0).cast::<f64>();
-    let mut p64 = Planner::<5, 3, 1, Libm64>::new(model, Config::paper().cast());
-    let mut p32 = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut p64 = Planner::<5, 3, 1, Libm64>::new(model, Driving::paper(), Config::paper().cast());
+    let mut p32 =
+        Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let w = scenario1_weights();
     let mut tally = Tally {
         cases: 0,
@@ -140,7 +140,7 @@ fn check_three_lanes(cases: usize, seed: u64) -> Tally {
             others: [Agent::constant_velocity(human)],
         };
         let (_, grad) = p64
-            .cost_and_gradient(&obs, &w, &NoTerminal, &plan)
+            .observed_cost_and_gradient(&obs, &w, &NoTerminal, &plan)
             .unwrap_or((f64::NAN, [Control::zero(); 5]));
         let fd = central_differences(&mut p64, &obs, &w, &NoTerminal, &plan);
         // What was active along this prediction.
@@ -169,7 +169,7 @@ fn check_three_lanes(cases: usize, seed: u64) -> Tally {
         };
         let plan32: [Control<f32>; 5] = core::array::from_fn(|i| plan[i].cast());
         let (_, grad32) = p32
-            .cost_and_gradient(&obs32, &w.cast(), &NoTerminal, &plan32)
+            .observed_cost_and_gradient(&obs32, &w.cast(), &NoTerminal, &plan32)
             .unwrap_or((f32::NAN, [Control::zero(); 5]));
         for i in 0..5 {
             for (a, b, c) in [
@@ -260,9 +260,9 @@ fn gradient_matches_finite_differences_hypotheses_and_terminal() {
     let mut worst: f64 = 0.0;
     let mut cases = 0;
     for combine in [Combine::Max, Combine::Expectation] {
-        let mut config = Config::paper().cast::<f64>();
-        config.collision = combine;
-        let mut p = Planner::<5, 2, 2, Libm64>::new(model, config);
+        let config = Config::paper().cast::<f64>();
+        let cost = Driving::new(combine, PlanIndexing::FromStart);
+        let mut p = Planner::<5, 2, 2, Libm64>::new(model, cost, config);
         let mut n = 0;
         while n < 150 {
             let robot = State::new(
@@ -306,7 +306,7 @@ fn gradient_matches_finite_differences_hypotheses_and_terminal() {
                 continue;
             }
             let (_, grad) = p
-                .cost_and_gradient(&obs, &w, &table, &plan)
+                .observed_cost_and_gradient(&obs, &w, &table, &plan)
                 .unwrap_or((f64::NAN, [Control::zero(); 5]));
             let fd = central_differences(&mut p, &obs, &w, &table, &plan);
             for i in 0..5 {
@@ -351,7 +351,7 @@ fn each_bad_input_gets_its_error_and_the_safe_control() {
     let safe = crate::safe_control::<f32>();
     assert!(safe.is_finite() && safe.acc >= -8.0 && safe.acc <= 4.0);
     let model = Model::paper(1.0);
-    let mut p = Planner::<5, 3, 1, Libm>::new(model, Config::paper());
+    let mut p = Planner::<5, 3, 1, Libm>::new(model, Driving::paper(), Config::paper());
     let check = |r: Result<Control, Fault>, e: Error| {
         assert_eq!(
             r,
@@ -434,7 +434,7 @@ fn each_bad_input_gets_its_error_and_the_safe_control() {
     check(p.step(&obs, &w1()), Error::InvalidProbability);
     let mut bad_model = model;
     bad_model.dt = -0.1;
-    let mut q = Planner::<5, 3, 1, Libm>::new(bad_model, Config::paper());
+    let mut q = Planner::<5, 3, 1, Libm>::new(bad_model, Driving::paper(), Config::paper());
     check(
         q.step(&scenario1_obs(nominal1()), &w1()),
         Error::InvalidModel,
@@ -445,7 +445,7 @@ fn each_bad_input_gets_its_error_and_the_safe_control() {
 
 #[test]
 fn extreme_finite_input_fails_safely() {
-    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     // A speed so large that v^2 overflows in the prediction.
     let r = p.step(&scenario1_obs(State::new(0.0, 0.0, -3.0e30, 1.0)), &w1());
     match r {
@@ -469,7 +469,7 @@ fn extreme_finite_input_fails_safely() {
 
 #[test]
 fn returned_controls_are_inside_the_limits() {
-    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let mut g = Gen(7);
     for _ in 0..50 {
         let x = State::new(
@@ -493,7 +493,7 @@ fn returned_controls_are_inside_the_limits() {
 #[test]
 fn paper_scenario_one_behaviour() {
     // True weights keep the centre lane; the authors' surrogate steers right at once.
-    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let u = p.step(&scenario1_obs(nominal1()), &w1());
     assert!(matches!(u, Ok(u) if u.steer.abs() < 1e-3), "{u:?}");
     let surrogate = Weights::new(0.2196, [0.0118, -0.3438, 0.0469], 0.0636, 0.5414, 0.7308);
@@ -508,7 +508,7 @@ fn paper_scenario_one_behaviour() {
 
 #[test]
 fn steps_are_deterministic_and_stateless_without_warm_start() {
-    let mut a = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut a = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let mut b = a.clone();
     let first = a.step(&scenario1_obs(nominal1()), &w1());
     let other = a.step(&scenario1_obs(State::new(0.05, -0.8, 1.0, 1.4)), &w1());
@@ -522,13 +522,14 @@ fn steps_are_deterministic_and_stateless_without_warm_start() {
 fn warm_start_adds_one_initialization() {
     let mut c = Config::paper();
     c.warm_start = true;
-    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), c);
+    let mut p = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), c);
     assert!(p.step(&scenario1_obs(nominal1()), &w1()).is_ok());
-    let best = *p.plan();
-    assert_eq!(shifted(&best)[0], best[1]);
-    assert_eq!(shifted(&best)[4], best[4]);
+    let best = *p.best_plan();
+    assert_eq!(crate::mpc::shifted(&best)[0], best[1]);
+    assert_eq!(crate::mpc::shifted(&best)[4], best[4]);
     // The warm start from the previous plan can only lower the predicted cost.
-    let mut plain = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Config::paper());
+    let mut plain =
+        Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let obs = scenario1_obs(State::new(0.0, -0.82, 0.8, core::f32::consts::FRAC_PI_2));
     assert!(p.step(&obs, &w1()).is_ok() && plain.step(&obs, &w1()).is_ok());
     let (Some(warm), Some(cold)) = (p.info(), plain.info()) else {
@@ -539,7 +540,7 @@ fn warm_start_adds_one_initialization() {
     let mut c = Config::paper();
     c.inits.clear();
     c.warm_start = true;
-    let mut only = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), c);
+    let mut only = Planner::<5, 3, 1, Libm>::new(Model::paper(1.0), Driving::paper(), c);
     assert_eq!(
         only.step(&obs, &w1()).map_err(|f| f.error),
         Err(Error::NoInitializations)
@@ -561,31 +562,216 @@ fn plan_indexing_reads_the_right_entries() {
             probability: 1.0,
         }],
     };
-    let mut quirk = Planner::<5, 2, 1, Libm>::new(model, Config::paper());
-    let mut c = Config::paper();
-    c.plan_indexing = PlanIndexing::FromNow;
-    let mut correct = Planner::<5, 2, 1, Libm>::new(model, c);
+    let mut quirk = Planner::<5, 2, 1, Libm>::new(model, Driving::paper(), Config::paper());
+    let now = Driving::new(Combine::Max, PlanIndexing::FromNow);
+    let mut correct = Planner::<5, 2, 1, Libm>::new(model, now, Config::paper());
     // At t = 0 both read the same entries.
     assert_eq!(quirk.step(&obs(0), &w), correct.step(&obs(0), &w));
     let _ = quirk.step(&obs(6), &w);
     let _ = correct.step(&obs(6), &w);
     // Past the end of the plan the time-correct prediction is constant velocity.
     let cv = Model::paper(1.2).car_step::<Libm>(&human, &Control::zero(), 0.0, false);
-    assert_eq!(correct.others[0][0].px, cv.px);
+    assert_eq!(correct.stages()[0][0].px, cv.px);
     let turned = Model::paper(1.2).car_step::<Libm>(&human, &plan_a[0], 0.0, false);
-    assert_eq!(quirk.others[0][0].py, turned.py);
+    assert_eq!(quirk.stages()[0][0].py, turned.py);
     let second = Model::paper(1.2).car_step::<Libm>(&turned, &plan_a[1], 0.0, false);
     assert_eq!(
-        quirk.others[1][0].px, second.px,
+        quirk.stages()[1][0].px,
+        second.px,
         "the quirk replays the plan's start"
     );
-    assert_ne!(correct.others[1][0].px, second.px);
+    assert_ne!(correct.stages()[1][0].px, second.px);
 }
 
 #[test]
 fn planner_is_a_const_static() {
-    static PLANNER: Planner<5, 3, 1, Libm> = Planner::new(Model::paper(1.0), Config::paper());
+    static PLANNER: Planner<5, 3, 1, Libm> =
+        Planner::new(Model::paper(1.0), Driving::paper(), Config::paper());
     let mut p = PLANNER.clone();
     assert!(p.step(&scenario1_obs(nominal1()), &w1()).is_ok());
     assert!(core::mem::size_of::<Planner<5, 3, 1, Libm>>() < 1024);
+}
+
+mod seam {
+    use super::super::auto::{AutoCar, AutoDriving, AutoPlanner};
+    use super::*;
+    use crate::autodiff::Auto;
+    use crate::check::{check_gradient, Ranges};
+    use crate::plant::Plant;
+    use crate::{AutoFeatures, SVector};
+
+    fn ranges() -> Ranges<State<f64>, Control<f64>> {
+        // Controls well past the clamps (acc in [-8, 4], steer in [-4, 4]).
+        Ranges {
+            state: (
+                State::new(-0.2, -1.0, 0.0, 1.2),
+                State::new(0.2, -0.3, 1.4, 1.9),
+            ),
+            control: (Control::new(-12.0, -6.0), Control::new(8.0, 6.0)),
+        }
+    }
+
+    fn others() -> [Agent<'static, f64>; 1] {
+        [Agent::constant_velocity(State::new(
+            0.0, -0.6, 0.5, FRAC_PI_2,
+        ))]
+    }
+
+    #[test]
+    fn gradient_check_passes_on_the_car_both_ways() {
+        let model = Model::paper(1.0).cast::<f64>();
+        let w = scenario1_weights();
+        let mut hand =
+            Planner::<5, 3, 1, Libm64>::new(model, Driving::paper(), Config::paper().cast());
+        let r = check_gradient(&mut hand, &others(), &w, &ranges(), 300, 7).unwrap();
+        assert!(r.max_error < 1e-6, "hand-written: {r:?}");
+        assert!(r.compared > 2500 && r.refused == 0, "{r:?}");
+
+        let auto_cost = AutoFeatures(AutoDriving::<3, 1> {
+            model,
+            driving: Driving::paper(),
+        });
+        let mut auto: AutoPlanner<5, 3, 1, 7, Libm64> =
+            Mpc::new(Auto(AutoCar(model)), auto_cost, Config::paper().cast_to());
+        let wv = SVector::<f64, 7>::from_iterator(w.iter());
+        let r0 = ranges();
+        let sv = |x: State<f64>| SVector::from(x.to_array());
+        let cv = |u: Control<f64>| SVector::from([u.acc, u.steer]);
+        let auto_ranges = Ranges {
+            state: (sv(r0.state.0), sv(r0.state.1)),
+            control: (cv(r0.control.0), cv(r0.control.1)),
+        };
+        let ra = check_gradient(&mut auto, &others(), &wv, &auto_ranges, 300, 7).unwrap();
+        assert!(ra.max_error < 1e-6, "automatic: {ra:?}");
+        assert_eq!(ra.compared + ra.kinks, r.compared + r.kinks);
+    }
+
+    #[test]
+    fn automatic_and_hand_written_gradients_agree() {
+        let model = Model::paper(1.0).cast::<f64>();
+        let w = scenario1_weights();
+        let mut hand =
+            Planner::<5, 3, 1, Libm64>::new(model, Driving::paper(), Config::paper().cast());
+        let cost = AutoFeatures(AutoDriving::<3, 1> {
+            model,
+            driving: Driving::paper(),
+        });
+        let mut auto: AutoPlanner<5, 3, 1, 7, Libm64> =
+            Mpc::new(Auto(AutoCar(model)), cost, Config::paper().cast_to());
+        let wv = SVector::<f64, 7>::from_iterator(w.iter());
+        let mut g = Gen(11);
+        let mut worst: f64 = 0.0;
+        for _ in 0..200 {
+            let x0 = State::new(
+                g.range(-0.15, 0.15),
+                g.range(-0.8, -0.5),
+                g.range(0.2, 1.2),
+                g.range(1.3, 1.8),
+            );
+            let plan = random_plan(&mut g);
+            let (c1, g1) = hand
+                .cost_and_gradient(&x0, &others(), 0, &w, &NoTerminal, &plan)
+                .unwrap();
+            let xs = SVector::from(x0.to_array());
+            let plan2 = plan.map(|u| SVector::from([u.acc, u.steer]));
+            let (c2, g2) = auto
+                .cost_and_gradient(&xs, &others(), 0, &wv, &NoTerminal, &plan2)
+                .unwrap();
+            assert!((c1 - c2).abs() <= 1e-12 * (1.0 + c1.abs()));
+            for (a, b) in g1.iter().zip(g2.iter()) {
+                worst = worst.max((a.acc - b[0]).abs()).max((a.steer - b[1]).abs());
+            }
+        }
+        assert!(worst < 1e-11, "worst difference {worst:e}");
+    }
+
+    /// The car's pull-back with the steering derivative off by 10 %.
+    #[derive(Clone, Copy, Debug)]
+    struct Wrong(Model<f64>);
+
+    impl Plant<f64> for Wrong {
+        type State = State<f64>;
+        type Control = Control<f64>;
+        type Cache = (f64, f64);
+        type Tape = super::super::Tape<f64>;
+        const TAPE: Self::Tape = <Model<f64> as Plant<f64>>::TAPE;
+        fn validate(&self) -> Result<(), Error> {
+            self.0.validate()
+        }
+        fn safe_control(&self) -> Control<f64> {
+            self.0.safe_control()
+        }
+        fn limit(&self, u: &Control<f64>) -> Control<f64> {
+            self.0.limit(u)
+        }
+        fn cache<M: Math<R = f64>>(&self, x: &State<f64>) -> (f64, f64) {
+            self.0.cache::<M>(x)
+        }
+        fn step<M: Math<R = f64>>(
+            &self,
+            x: &State<f64>,
+            c: &(f64, f64),
+            u: &Control<f64>,
+        ) -> (State<f64>, Self::Tape) {
+            self.0.step::<M>(x, c, u)
+        }
+        fn vjp(&self, t: &Self::Tape, l: &State<f64>) -> (State<f64>, Control<f64>) {
+            let (b, mut d) = self.0.vjp(t, l);
+            d.steer *= 1.1;
+            (b, d)
+        }
+    }
+
+    impl Cost<f64, Wrong> for Driving<3, 1> {
+        type Features = Weights<3, f64>;
+        type Context<'a> = [Agent<'a, f64>; 1];
+        type Stage = [Other<f64>; 1];
+        type Params = FeatureParams<3, f64>;
+        const STAGE: Self::Stage = <Driving<3, 1> as Cost<f64, Model<f64>>>::STAGE;
+        const USES_CONTROL: bool = false;
+        fn feature_name(&self, i: usize) -> &'static str {
+            feature_name(3, i)
+        }
+        fn params(&self, p: &Wrong) -> Self::Params {
+            FeatureParams::new(&p.0)
+        }
+        fn prepare<M: Math<R = f64>>(
+            &self,
+            p: &Wrong,
+            c: &[Agent<'_, f64>; 1],
+            t: u32,
+            s: &mut [Self::Stage],
+        ) -> Result<(), Error> {
+            <Self as Cost<f64, Model<f64>>>::prepare::<M>(self, &p.0, c, t, s)
+        }
+        fn eval<M: Math<R = f64>, const COST: bool>(
+            &self,
+            pa: &Self::Params,
+            st: &Self::Stage,
+            x: &State<f64>,
+            c: &(f64, f64),
+            u: &Control<f64>,
+            w: &Self::Features,
+        ) -> crate::StageEval<f64, State<f64>, Control<f64>> {
+            <Self as Cost<f64, Model<f64>>>::eval::<M, COST>(self, pa, st, x, c, u, w)
+        }
+        fn values<M: Math<R = f64>>(
+            &self,
+            pa: &Self::Params,
+            st: &Self::Stage,
+            x: &State<f64>,
+            u: &Control<f64>,
+        ) -> Self::Features {
+            <Self as Cost<f64, Model<f64>>>::values::<M>(self, pa, st, x, u)
+        }
+    }
+
+    #[test]
+    fn gradient_check_catches_a_wrong_derivative() {
+        let model = Model::paper(1.0).cast::<f64>();
+        let mut p: Mpc<Wrong, Driving<3, 1>, 5, Libm64> =
+            Mpc::new(Wrong(model), Driving::paper(), Config::paper().cast());
+        let r = check_gradient(&mut p, &others(), &scenario1_weights(), &ranges(), 50, 3).unwrap();
+        assert!(r.max_error > 1e-3, "a 10 % error must show: {r:?}");
+    }
 }

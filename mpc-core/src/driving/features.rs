@@ -1,13 +1,14 @@
-//! The cost features and their derivatives (SCENARIOS.md, "Smooth building blocks" and
-//! "Features").
+//! The car's cost features and their derivatives (docs/model.md, "Smooth building
+//! blocks" and "Features").
 //!
 //! Every function here returns a value together with its exact derivative, so the
 //! planner's reverse pass and the world's true cost use one implementation.
 
+use super::model::{Model, State};
 use crate::error::Error;
 use crate::math::Math;
-use crate::model::{Model, State};
 use crate::real::Real;
+use crate::vector::Vector;
 
 /// One number per feature, in the feature order `[speed, lane_0 .. lane_{L-1}, nearest,
 /// collision, fences]`: the type of both weights and feature values.
@@ -34,17 +35,29 @@ pub type Features<const L: usize, R = f32> = FeatureVec<L, R>;
 
 /// The names of the features of a world with `lanes` lanes, in order; lane names are
 /// `lane0`, `lane1`, … (up to eight lanes).
-pub fn feature_name(lanes: usize, i: usize) -> &'static str {
-    const LANES: [&str; 8] = [
-        "lane0", "lane1", "lane2", "lane3", "lane4", "lane5", "lane6", "lane7",
-    ];
-    match i {
-        0 => "speed",
-        i if i <= lanes => LANES.get(i - 1).copied().unwrap_or("lane"),
-        i if i == lanes + 1 => "nearest",
-        i if i == lanes + 2 => "collision",
-        i if i == lanes + 3 => "fences",
-        _ => "",
+pub const fn feature_name(lanes: usize, i: usize) -> &'static str {
+    if i == 0 {
+        "speed"
+    } else if i <= lanes {
+        match i - 1 {
+            0 => "lane0",
+            1 => "lane1",
+            2 => "lane2",
+            3 => "lane3",
+            4 => "lane4",
+            5 => "lane5",
+            6 => "lane6",
+            7 => "lane7",
+            _ => "lane",
+        }
+    } else if i == lanes + 1 {
+        "nearest"
+    } else if i == lanes + 2 {
+        "collision"
+    } else if i == lanes + 3 {
+        "fences"
+    } else {
+        ""
     }
 }
 
@@ -180,6 +193,35 @@ impl<const L: usize, R: Real> FeatureVec<L, R> {
     }
 }
 
+impl<const L: usize, R: Real> Vector<R> for FeatureVec<L, R> {
+    const LEN: usize = L + 4;
+    const ZERO: Self = Self::zero();
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> Option<R> {
+        match i {
+            0 => Some(self.speed),
+            i if i <= L => self.lanes.get(i - 1).copied(),
+            i if i == L + 1 => Some(self.nearest),
+            i if i == L + 2 => Some(self.collision),
+            i if i == L + 3 => Some(self.fences),
+            _ => None,
+        }
+    }
+
+    #[inline(always)]
+    fn get_mut(&mut self, i: usize) -> Option<&mut R> {
+        match i {
+            0 => Some(&mut self.speed),
+            i if i <= L => self.lanes.get_mut(i - 1),
+            i if i == L + 1 => Some(&mut self.nearest),
+            i if i == L + 2 => Some(&mut self.collision),
+            i if i == L + 3 => Some(&mut self.fences),
+            _ => None,
+        }
+    }
+}
+
 /// How the collision terms of several other cars combine.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
@@ -206,7 +248,7 @@ pub struct Other<R = f32> {
 
 /// Feature values and their derivatives with respect to the state.
 #[derive(Clone, Copy, Debug)]
-pub struct Jet<const L: usize, R> {
+pub(crate) struct Jet<const L: usize, R> {
     /// The feature values.
     pub value: Features<L, R>,
     /// d speed / d v.
@@ -296,7 +338,8 @@ impl<const L: usize, R: Real> FeatureParams<L, R> {
 /// The building block of [`smooth_step`] as SCENARIOS.md defines it; the step itself
 /// evaluates the same quotient with one `exp` (see there).
 #[inline(always)]
-pub fn smooth_f<M: Math>(z: M::R, s: M::R) -> (M::R, M::R) {
+#[cfg(test)]
+pub(crate) fn smooth_f<M: Math>(z: M::R, s: M::R) -> (M::R, M::R) {
     if z > M::R::ZERO {
         let inv = M::R::ONE / (s * z);
         let f = M::exp(-inv);
@@ -315,7 +358,8 @@ pub fn smooth_f<M: Math>(z: M::R, s: M::R) -> (M::R, M::R) {
 /// `step(z; t, w) = f(y) / (f(y) + f(w - y))` with `y = z - (t - w)`, `s = 5 / w`:
 /// 0 below `t - w`, 1 above `t`, infinitely smooth between; and its derivative.
 #[inline(always)]
-pub fn smooth_step<M: Math>(z: M::R, t: M::R, w: M::R) -> (M::R, M::R) {
+#[cfg(test)]
+pub(crate) fn smooth_step<M: Math>(z: M::R, t: M::R, w: M::R) -> (M::R, M::R) {
     smooth_step_rising::<M>(z - (t - w), w, w / M::R::lit(5.0))
 }
 
@@ -349,7 +393,8 @@ fn smooth_step_rising<M: Math>(y: M::R, w: M::R, inv_s: M::R) -> (M::R, M::R) {
 /// `bump(z; c - hw, c + hw)`: 1 at the centre `c`, 0 outside `(c - hw, c + hw)`; and its
 /// derivative.
 #[inline(always)]
-pub fn bump<M: Math>(z: M::R, c: M::R, hw: M::R) -> (M::R, M::R) {
+#[cfg(test)]
+pub(crate) fn bump<M: Math>(z: M::R, c: M::R, hw: M::R) -> (M::R, M::R) {
     let r = (z - c) / hw;
     let r2 = r * r;
     if r2 < M::R::ONE {
@@ -414,7 +459,7 @@ fn bump2<M: Math>(
 /// `trig = (sin h, cos h)` of `x.h`; `params` from [`FeatureParams::new`]; `others` the
 /// other cars at the same time.
 #[inline(always)]
-pub fn features<M: Math, const L: usize>(
+pub(crate) fn features<M: Math, const L: usize>(
     params: &FeatureParams<L, M::R>,
     x: &State<M::R>,
     trig: (M::R, M::R),
