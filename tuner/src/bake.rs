@@ -1,11 +1,13 @@
 //! Baking: tuned weights into Rust constants for `mpc-core` and a C header, with
 //! provenance, deterministically (the same results give the same bytes: no timestamps,
-//! floats in Rust's shortest round-trip form).
+//! floats in Rust's shortest round-trip form). Constant names follow
+//! [`trace_format::const_name`], the rule the firmware's build script uses too.
 
 use crate::result::SearchResult;
 use host_sim::scenario::Scenario;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
+use trace_format::const_name;
 
 /// The default output paths, relative to the workspace root.
 pub const RUST_OUT: &str = "mpc-core/src/tuned.rs";
@@ -75,24 +77,6 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
         });
     }
     Ok(out)
-}
-
-/// `finite-horizon` -> `FINITE_HORIZON`.
-pub fn const_name(scenario: &str) -> String {
-    let mut s: String = scenario
-        .chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() {
-                c.to_ascii_uppercase()
-            } else {
-                '_'
-            }
-        })
-        .collect();
-    if s.chars().next().is_none_or(|c| c.is_ascii_digit()) {
-        s.insert(0, '_');
-    }
-    s
 }
 
 /// The weights as the controller uses them: `f32`, as the host casts them.

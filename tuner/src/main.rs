@@ -126,7 +126,7 @@ fn execute(cli: Cli) -> Result<(), String> {
                 println!(
                     "{}: {} from {}",
                     b.result.scenario,
-                    tuner::bake::const_name(&b.result.scenario),
+                    trace_format::const_name(&b.result.scenario),
                     b.path
                 );
             }
