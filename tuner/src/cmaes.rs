@@ -553,6 +553,12 @@ impl Cmaes {
         self.state.best.as_ref().map(|b| (b.x.as_slice(), b.f))
     }
 
+    /// The candidates of the last [`Cmaes::ask`] not yet told, in order; empty when none
+    /// are pending.
+    pub fn pending(&self) -> &[Vec<f64>] {
+        &self.state.pending
+    }
+
     /// Candidates told so far, over all runs.
     pub fn evaluations(&self) -> usize {
         self.state.evaluations

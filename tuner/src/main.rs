@@ -5,7 +5,9 @@ use host_sim::world::MathChoice;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use tuner::result::SearchResult;
-use tuner::search::{checkpoint_path, write_atomically, Method, Progress, Search, Settings};
+use tuner::search::{
+    checkpoint_path, kill_point, write_atomically, Method, Progress, Search, Settings,
+};
 
 #[derive(Parser, Debug)]
 #[command(
@@ -210,6 +212,7 @@ fn search(args: SearchArgs) -> Result<(), String> {
         .map_err(|e| e.to_string())?;
     progress.0.finish_and_clear();
     write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
+    kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
     print_summary(&result, &args.out);
     Ok(())

@@ -8,7 +8,12 @@
 //! bits whatever the number of threads. After every generation the whole state — the
 //! evaluations so far and the optimizer — is written to a checkpoint (a temporary file
 //! renamed over the old one, so a crash never leaves a torn file), and a resumed search
-//! ends with exactly the result of an uninterrupted one.
+//! ends with exactly the result of an uninterrupted one — from any checkpoint, including
+//! the one after a partial last generation (a budget that is not a multiple of the
+//! population), whose candidates the optimizer holds as asked but never told.
+//!
+//! For the crash tests, [`KILL_AT_VAR`] makes the process kill itself with SIGKILL at a
+//! chosen [`kill_point`], so that a kill lands deterministically in every phase.
 
 use crate::cmaes::{self, Cmaes};
 use crate::result::{self, Baseline, Best, Evaluation, Provenance, SearchResult};
@@ -20,6 +25,8 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::OnceLock;
 
 /// The search method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -321,6 +328,40 @@ pub fn checkpoint_path(out: &Path) -> PathBuf {
     PathBuf::from(s)
 }
 
+/// The environment variable that makes the process kill itself with SIGKILL at its
+/// `N`-th [`kill_point`] (counted from 1), for the crash tests: a kill then lands in a
+/// chosen phase instead of wherever a timer happens to fall. Unset (or not a number), it
+/// does nothing.
+pub const KILL_AT_VAR: &str = "OCD_TUNER_KILL_AT";
+
+/// A point where a crash test may kill the process: if [`KILL_AT_VAR`] is `N` and this is
+/// the `N`-th call, prints `phase` to standard error and kills the process with SIGKILL
+/// (no destructors, no flushing: as `kill -9` from outside). The points are before every
+/// generation, halfway through every [`write_atomically`] and, in the command line,
+/// after the result is written and before the checkpoint is removed.
+pub fn kill_point(phase: &dyn Fn() -> String) {
+    static TARGET: OnceLock<Option<usize>> = OnceLock::new();
+    static COUNT: AtomicUsize = AtomicUsize::new(0);
+    let target = TARGET.get_or_init(|| {
+        std::env::var(KILL_AT_VAR)
+            .ok()
+            .and_then(|v| v.trim().parse().ok())
+    });
+    let Some(target) = *target else { return };
+    let n = COUNT.fetch_add(1, Ordering::SeqCst) + 1;
+    if n != target {
+        return;
+    }
+    eprintln!("{KILL_AT_VAR}: killed at point {n}: {}", phase());
+    // `unsafe` is forbidden in this crate, so the signal comes from kill(1); the process
+    // dies while it waits (or sleeps). Abort if the signal could not be sent.
+    let _ = std::process::Command::new("kill")
+        .args(["-KILL", &std::process::id().to_string()])
+        .status();
+    std::thread::sleep(std::time::Duration::from_secs(5));
+    std::process::abort();
+}
+
 /// Writes `text` to `path` atomically: to a temporary file beside it, flushed to disk,
 /// then renamed over `path`.
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), Error> {
@@ -331,7 +372,10 @@ pub fn write_atomically(path: &Path, text: &str) -> Result<(), Error> {
     let io = |e| Error::Io(path.to_owned(), e);
     {
         let mut f = std::fs::File::create(&tmp).map_err(io)?;
-        f.write_all(text.as_bytes()).map_err(io)?;
+        let (first, second) = text.as_bytes().split_at(text.len() / 2);
+        f.write_all(first).map_err(io)?;
+        kill_point(&|| format!("halfway through writing {}", path.display()));
+        f.write_all(second).map_err(io)?;
         f.sync_all().map_err(io)?;
     }
     std::fs::rename(&tmp, path).map_err(io)
@@ -463,7 +507,19 @@ impl Search {
             if es.dimension() != n {
                 return Err("the optimizer's dimension does not match the scenario".into());
             }
-            if es.evaluations() != r.evaluations.len() {
+            let told = es.evaluations();
+            // Every evaluation was told, or the search ended with a partial last generation:
+            // `tell` takes whole populations, so those candidates stay pending (asked, not
+            // told) and the evaluations are their first ones, normalized.
+            let partial_last = r.evaluations.len() == r.settings.budget
+                && told < r.evaluations.len()
+                && r.evaluations.len() - told < es.popsize()
+                && es.pending().len() == es.popsize()
+                && r.evaluations[told..]
+                    .iter()
+                    .zip(es.pending())
+                    .all(|(e, x)| e.weights == normalize(x));
+            if told != r.evaluations.len() && !partial_last {
                 return Err("the optimizer and the evaluations disagree".into());
             }
         }
@@ -480,8 +536,20 @@ impl Search {
         self.result.evaluations.len() >= self.result.settings.budget
     }
 
+    /// The population size of the next generation (before the budget cuts it).
+    fn popsize(&self) -> usize {
+        match &self.optimizer {
+            Optimizer::Cmaes { es } => es.popsize(),
+            Optimizer::Random { .. } => {
+                cmaes::default_popsize(self.problem.scenario.num_features())
+            }
+        }
+    }
+
     /// Runs one generation: asks for candidates (no more than the budget left),
-    /// normalizes and evaluates them, tells the optimizer.
+    /// normalizes and evaluates them, tells the optimizer — unless the budget cuts the
+    /// generation short, which ends the search: then its candidates stay pending in the
+    /// optimizer, and [`Search::resume`] accepts exactly that state.
     pub fn generation(&mut self) -> Result<(), Error> {
         let left = self.result.settings.budget - self.result.evaluations.len();
         let n = self.problem.scenario.num_features();
@@ -549,6 +617,16 @@ impl Search {
         let budget = self.result.settings.budget;
         progress.update(self.result.evaluations.len(), budget, self.best_fitness());
         while !self.done() {
+            let (done, popsize) = (self.result.evaluations.len(), self.popsize());
+            let take = popsize.min(budget - done);
+            kill_point(&|| {
+                format!(
+                    "before the generation of evaluations {} to {} of {budget} ({take} of {popsize}{})",
+                    done + 1,
+                    done + take,
+                    if take < popsize { ", the partial last one" } else { "" }
+                )
+            });
             self.generation()?;
             if let Some(path) = checkpoint {
                 write_atomically(path, &self.checkpoint_json()?)?;

@@ -1,8 +1,9 @@
-//! The `tuner` command line: a search and its summary, bad arguments, and a search
-//! killed with SIGKILL and resumed.
+//! The `tuner` command line: a search and its summary, bad arguments, a search killed
+//! with SIGKILL (at every kill point, and at random times) and resumed.
 
+use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Stdio};
+use std::process::{Command, Output, Stdio};
 use std::time::Duration;
 
 fn tuner(args: &[&str]) -> (bool, String, String) {
@@ -195,4 +196,148 @@ fn a_search_killed_20_times_with_sigkill_resumes_to_the_uninterrupted_result() {
         "the resumed result equals the uninterrupted one byte for byte"
     );
     let _ = std::fs::remove_dir_all(&d);
+}
+
+/// The tuner with `args`, killed with SIGKILL at its kill point `kill_at` if given.
+fn tuner_killed_at(args: &[&str], kill_at: Option<usize>) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tuner"));
+    cmd.args(args).env_remove(tuner::search::KILL_AT_VAR);
+    if let Some(n) = kill_at {
+        cmd.env(tuner::search::KILL_AT_VAR, n.to_string());
+    }
+    cmd.output().expect("tuner runs")
+}
+
+/// The phase a run killed at a kill point reports on standard error.
+fn killed_phase(o: &Output) -> Option<String> {
+    let err = String::from_utf8_lossy(&o.stderr);
+    let line = err.lines().find(|l| l.contains("killed at point"))?;
+    let (_, rest) = line.split_once("killed at point ")?;
+    Some(rest.split_once(": ").map_or(rest, |(_, p)| p).to_owned())
+}
+
+/// Kills the search `tuner search <args> --out <dir>/k<n>.json` with SIGKILL at each of
+/// its kill points `n` in turn — before every generation (so inside the partial last
+/// one too), halfway through every checkpoint write, halfway through the result write
+/// and between the result write and the checkpoint's removal — then resumes it (once
+/// more killed, at the resumed run's second point) and finishes it. Each must end with
+/// the uninterrupted result, byte for byte, and leave no checkpoint or temporary file.
+/// Returns the phases killed in.
+fn kill_at_every_point(name: &str, args: &[&str]) -> Vec<String> {
+    let d = dir(name);
+    let with_out = |out: &Path, extra: &[&str]| -> Vec<String> {
+        let mut v: Vec<String> = ["search", "--quiet"]
+            .iter()
+            .chain(args)
+            .chain(extra)
+            .map(|a| (*a).to_owned())
+            .collect();
+        v.extend(["--out".to_owned(), s(out).to_owned()]);
+        v
+    };
+    let reference = d.join("reference.json");
+    let o = tuner_killed_at(&strs(&with_out(&reference, &[])), None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let expected = std::fs::read(&reference).expect("reference");
+    let mut phases = Vec::new();
+    let mut finished = false;
+    for n in 1..100 {
+        let out = d.join(format!("k{n}.json"));
+        let checkpoint = PathBuf::from(format!("{}.checkpoint", out.display()));
+        let o = tuner_killed_at(&strs(&with_out(&out, &[])), Some(n));
+        if o.status.success() {
+            assert!(killed_phase(&o).is_none());
+            assert_eq!(std::fs::read(&out).expect("result"), expected);
+            finished = true;
+            break;
+        }
+        assert_eq!(
+            o.status.signal(),
+            Some(9),
+            "point {n}: killed by SIGKILL: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        let phase = killed_phase(&o).expect("the phase on stderr");
+        // Resume (or start again if it died before its first checkpoint), killed once
+        // more, then to the end.
+        for kill_at in [Some(2), None] {
+            let extra: &[&str] = if checkpoint.exists() {
+                &["--resume"]
+            } else {
+                &[]
+            };
+            let o = tuner_killed_at(&strs(&with_out(&out, extra)), kill_at);
+            assert!(
+                o.status.success() || (kill_at.is_some() && o.status.signal() == Some(9)),
+                "point {n} ({phase}), then {kill_at:?}: {}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+        assert!(
+            std::fs::read(&out).ok() == Some(expected.clone()),
+            "killed at point {n} ({phase}): the resumed result is not the uninterrupted one"
+        );
+        for leftover in [
+            checkpoint.clone(),
+            PathBuf::from(format!("{}.tmp", checkpoint.display())),
+            PathBuf::from(format!("{}.tmp", out.display())),
+        ] {
+            assert!(!leftover.exists(), "point {n} ({phase}): {leftover:?} left");
+        }
+        phases.push(phase);
+    }
+    assert!(finished, "still killed after 99 points: {phases:#?}");
+    let _ = std::fs::remove_dir_all(&d);
+    phases
+}
+
+fn strs(v: &[String]) -> Vec<&str> {
+    v.iter().map(String::as_str).collect()
+}
+
+/// Checks the phases of [`kill_at_every_point`] for a budget of `generations`
+/// generations of 9, the last one `partial` or not.
+fn assert_every_phase(phases: &[String], generations: usize, partial: bool) {
+    let count = |what: &str| phases.iter().filter(|p| p.contains(what)).count();
+    assert_eq!(phases.len(), 2 * generations + 2, "{phases:#?}");
+    assert_eq!(count("before the generation"), generations, "{phases:#?}");
+    assert_eq!(count(".checkpoint"), generations, "{phases:#?}");
+    assert_eq!(count("the partial last one"), usize::from(partial));
+    assert_eq!(count("halfway through writing"), generations + 1);
+    assert_eq!(count("after writing the result"), 1);
+    let result_write = phases
+        .iter()
+        .position(|p| p.ends_with(".json"))
+        .expect("result");
+    assert_eq!(result_write, 2 * generations, "{phases:#?}");
+}
+
+#[test]
+fn cmaes_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted_result() {
+    let scenario = ["--scenario", "finite-horizon", "--method", "cmaes"];
+    let phases = kill_at_every_point(
+        "points-cmaes-85",
+        &[&scenario[..], &["--budget", "85"][..]].concat(),
+    );
+    assert_every_phase(&phases, 10, true);
+    let phases = kill_at_every_point(
+        "points-cmaes-81",
+        &[&scenario[..], &["--budget", "81"][..]].concat(),
+    );
+    assert_every_phase(&phases, 9, false);
+}
+
+#[test]
+fn random_search_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted_result() {
+    let scenario = ["--scenario", "finite-horizon", "--method", "random"];
+    let phases = kill_at_every_point(
+        "points-random-85",
+        &[&scenario[..], &["--budget", "85"][..]].concat(),
+    );
+    assert_every_phase(&phases, 10, true);
+    let phases = kill_at_every_point(
+        "points-random-81",
+        &[&scenario[..], &["--budget", "81"][..]].concat(),
+    );
+    assert_every_phase(&phases, 9, false);
 }

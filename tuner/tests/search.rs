@@ -69,35 +69,44 @@ fn the_result_is_the_same_bits_whatever_the_thread_count() {
     assert_eq!(one.to_json(), four.to_json());
 }
 
+/// A checkpoint after every generation — including the partial last one of a budget that
+/// is not a multiple of the population (85 = 9 × 9 + 4), whose candidates CMA-ES holds as
+/// asked but never told — resumes to exactly the uninterrupted result.
 #[test]
-fn an_interrupted_search_resumes_to_exactly_the_uninterrupted_result() {
+fn a_checkpoint_after_any_generation_resumes_to_exactly_the_uninterrupted_result() {
     for method in [Method::Cmaes, Method::Random] {
-        let settings = quick("finite-horizon", method, 40);
-        let full = search(settings.clone()).expect("search");
-        for stop_after in [1, 2, 4] {
-            let dir = std::env::temp_dir().join(format!(
-                "tuner-resume-{}-{}-{stop_after}",
-                std::process::id(),
-                method.name()
-            ));
-            std::fs::create_dir_all(&dir).expect("dir");
-            let cp = dir.join("r.json.checkpoint");
-            let mut s = Search::new(settings.clone()).expect("search");
-            for _ in 0..stop_after {
-                s.generation().expect("generation");
+        for budget in [85, 81] {
+            let settings = quick("finite-horizon", method, budget);
+            let full = search(settings.clone()).expect("search");
+            let generations = budget.div_ceil(9);
+            for stop_after in 0..=generations {
+                let dir = std::env::temp_dir().join(format!(
+                    "tuner-resume-{}-{}-{budget}-{stop_after}",
+                    std::process::id(),
+                    method.name()
+                ));
+                std::fs::create_dir_all(&dir).expect("dir");
+                let cp = dir.join("r.json.checkpoint");
+                let mut s = Search::new(settings.clone()).expect("search");
+                for _ in 0..stop_after {
+                    s.generation().expect("generation");
+                }
+                assert_eq!(s.done(), stop_after == generations);
+                std::fs::write(&cp, s.checkpoint_json().expect("json")).expect("write");
+                drop(s);
+                let resumed = Search::resume(settings.clone(), &cp)
+                    .unwrap_or_else(|e| {
+                        panic!("{method:?}, budget {budget}, after {stop_after}: {e}")
+                    })
+                    .run(None, &mut Quiet)
+                    .expect("run");
+                assert_eq!(
+                    resumed.to_json(),
+                    full.to_json(),
+                    "{method:?}, budget {budget}, after {stop_after}"
+                );
+                let _ = std::fs::remove_dir_all(&dir);
             }
-            std::fs::write(&cp, s.checkpoint_json().expect("json")).expect("write");
-            drop(s);
-            let resumed = Search::resume(settings.clone(), &cp)
-                .expect("resume")
-                .run(None, &mut Quiet)
-                .expect("run");
-            assert_eq!(
-                resumed.to_json(),
-                full.to_json(),
-                "{method:?} after {stop_after}"
-            );
-            let _ = std::fs::remove_dir_all(&dir);
         }
     }
 }
@@ -161,4 +170,46 @@ fn result_files_round_trip_and_bad_ones_name_the_field() {
     );
     let short = text.replacen(&format!("{}", r.baseline.weights[6]), "", 1);
     assert!(SearchResult::parse(&short).is_err());
+}
+
+/// The final checkpoint of a search with a partial last generation is accepted only if
+/// its last evaluations are the optimizer's pending candidates and fill the budget.
+#[test]
+fn a_partial_last_generation_must_be_the_pending_candidates() {
+    let settings = quick("finite-horizon", Method::Cmaes, 85);
+    let dir = std::env::temp_dir().join(format!("tuner-partial-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("dir");
+    let cp = dir.join("r.json.checkpoint");
+    let mut s = Search::new(settings.clone()).expect("search");
+    while !s.done() {
+        s.generation().expect("generation");
+    }
+    let text = s.checkpoint_json().expect("json");
+    let (header, json) = text.split_once('\n').expect("header line");
+    let format = header.split(" fnv1a64=").next().expect("format");
+    let v: serde_json::Value = serde_json::from_str(json).expect("json");
+    let write = |v: &serde_json::Value| {
+        let json = serde_json::to_string(v).expect("json");
+        let sum = tuner::search::fnv1a64(json.as_bytes());
+        std::fs::write(&cp, format!("{format} fnv1a64={sum:016x}\n{json}\n")).expect("write");
+    };
+    write(&v);
+    Search::resume(settings.clone(), &cp).expect("the untouched checkpoint resumes");
+
+    let mut moved = v.clone();
+    let w = &mut moved["result"]["evaluations"][84]["weights"][0];
+    *w = serde_json::json!(w.as_f64().expect("weight") + 1e-9);
+    write(&moved);
+    let e = Search::resume(settings.clone(), &cp).expect_err("a foreign last candidate");
+    assert!(e.to_string().contains("disagree"), "{e}");
+
+    let mut short = v.clone();
+    short["result"]["evaluations"]
+        .as_array_mut()
+        .expect("evaluations")
+        .pop();
+    write(&short);
+    let e = Search::resume(settings, &cp).expect_err("a partial generation short of the budget");
+    assert!(e.to_string().contains("disagree"), "{e}");
+    let _ = std::fs::remove_dir_all(&dir);
 }
