@@ -86,6 +86,11 @@ struct SearchArgs {
     /// Continue the interrupted search whose checkpoint is `<out>.checkpoint`.
     #[arg(long)]
     resume: bool,
+    /// Discard an existing checkpoint `<out>.checkpoint` and start afresh (the new
+    /// search's first checkpoint replaces it). Without --resume or --force, an existing
+    /// checkpoint is an error, so that an interrupted search is never lost by accident.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -193,6 +198,15 @@ fn search(args: SearchArgs) -> Result<(), String> {
         );
         s
     } else {
+        // `symlink_metadata`, not `exists`: anything at the path (even a dangling link or
+        // a directory) is refused rather than replaced.
+        if !args.force && checkpoint.symlink_metadata().is_ok() {
+            return Err(format!(
+                "checkpoint {} exists (an interrupted search; not overwritten): pass --resume \
+                 to continue it, or --force to discard it and start afresh",
+                checkpoint.display()
+            ));
+        }
         Search::new(settings).map_err(|e| e.to_string())?
     };
     let bar = if args.quiet {

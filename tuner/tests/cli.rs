@@ -1,5 +1,6 @@
 //! The `tuner` command line: a search and its summary, bad arguments, a search killed
-//! with SIGKILL (at every kill point, and at random times) and resumed.
+//! with SIGKILL (at every kill point, and at random times) and resumed, and an existing
+//! checkpoint that is never overwritten without `--resume` or `--force`.
 
 use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
@@ -340,4 +341,71 @@ fn random_search_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted
         &[&scenario[..], &["--budget", "81"][..]].concat(),
     );
     assert_every_phase(&phases, 9, false);
+}
+
+#[test]
+fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
+    let d = dir("keep");
+    let out = d.join("r.json");
+    let checkpoint = d.join("r.json.checkpoint");
+    let args = |extra: &[&'static str]| -> Vec<String> {
+        [
+            "search",
+            "--scenario",
+            "finite-horizon",
+            "--quiet",
+            "--out",
+            s(&out),
+        ]
+        .iter()
+        .chain(extra)
+        .map(|a| (*a).to_owned())
+        .collect()
+    };
+    // An interrupted search: killed before its sixth generation, 45 evaluations saved.
+    let o = tuner_killed_at(&strs(&args(&[])), Some(11));
+    assert_eq!(o.status.signal(), Some(9));
+    let saved = std::fs::read(&checkpoint).expect("a checkpoint");
+
+    // Without --resume or --force: exit code 1, a message naming the checkpoint and both
+    // ways on, and the checkpoint untouched.
+    let o = tuner_killed_at(&strs(&args(&[])), None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    for needle in [s(&checkpoint), "--resume", "--force", "start afresh"] {
+        assert!(err.contains(needle), "{needle:?} in {err}");
+    }
+    assert_eq!(std::fs::read(&checkpoint).expect("kept"), saved);
+    assert!(!out.exists());
+
+    // Both is a usage error (clap's exit code 2), and touches nothing either.
+    let o = tuner_killed_at(&strs(&args(&["--resume", "--force"])), None);
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert!(err.contains("--resume") && err.contains("--force"), "{err}");
+    assert_eq!(std::fs::read(&checkpoint).expect("kept"), saved);
+
+    // --force discards it: the result is that of a fresh, uninterrupted search.
+    let o = tuner_killed_at(&strs(&args(&["--force"])), None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(!checkpoint.exists());
+    let forced = std::fs::read(&out).expect("result");
+    std::fs::remove_file(&out).expect("rm");
+    let o = tuner_killed_at(&strs(&args(&[])), None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(&out).expect("result"), forced);
+
+    // --force also discards a checkpoint of other settings, and a directory in its
+    // place is refused like a checkpoint.
+    let o = tuner_killed_at(&strs(&args(&["--budget", "30"])), Some(3));
+    assert_eq!(o.status.signal(), Some(9));
+    assert!(checkpoint.exists());
+    let o = tuner_killed_at(&strs(&args(&["--force"])), None);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(std::fs::read(&out).expect("result"), forced);
+    std::fs::create_dir(&checkpoint).expect("mkdir");
+    let o = tuner_killed_at(&strs(&args(&[])), None);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    let _ = std::fs::remove_dir_all(&d);
 }
