@@ -1,6 +1,6 @@
 //! `host-sim`: the world the controller is tested in.
 //!
-//! The paper's driving scenarios (SCENARIOS.md) and user scenario files
+//! The paper's driving scenarios (docs/model.md, "Scenarios") and user scenario files
 //! ([`scenario`]), closed-loop rollouts of the `mpc-core` controller in them
 //! ([`world`]), and a seeded random number generator whose output is fixed by this
 //! crate alone ([`rng`]); firmware traces of a rollout ([`trace`]).

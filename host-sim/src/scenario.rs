@@ -29,8 +29,9 @@ pub const REMOVED: [f32; 4] = [10.0, 0.0, 0.0, 0.0];
 /// each step, `N(mean, std)`, which moves the robot across the road by `wind * dt`. The
 /// planner's model does not know it.
 ///
-/// The paper does not give its wind; these values were chosen (README, "Wind") so that
-/// MPC on the true cost is visibly hurt in all three scenarios, and are kept fixed.
+/// The paper does not give its wind; these values were chosen (README, "Wind";
+/// docs/model.md, "Wind") so that MPC on the true cost is visibly hurt in all three
+/// scenarios, and are kept fixed.
 pub const WIND: Wind = Wind {
     mean: 0.15,
     std: 0.1,
@@ -155,10 +156,10 @@ pub struct PlannerSettings {
     /// Also start from the previous plan, shifted.
     #[serde(default)]
     pub warm_start: bool,
-    /// `"max"` (the original) or `"expectation"`.
+    /// `"max"` (the original) or `"expectation"` (docs/model.md, "Quirks").
     #[serde(default = "default_collision")]
     pub collision: String,
-    /// `"from-start"` (the original's quirk) or `"from-now"`.
+    /// `"from-start"` (the original's quirk) or `"from-now"` (docs/model.md, "Quirks").
     #[serde(default = "default_indexing")]
     pub plan_indexing: String,
 }

@@ -1,5 +1,5 @@
 //! Closed-loop rollouts: the controller plans, the world moves every car with the true
-//! dynamics, and the true cost is accumulated (SCENARIOS.md, "Evaluating a rollout").
+//! dynamics, and the true cost is accumulated (docs/model.md, "Rollout").
 //!
 //! Scenario files choose the horizon, the number of lanes and the number of cars at run
 //! time, the controller takes them as const generics; [`run`] dispatches to a fixed set

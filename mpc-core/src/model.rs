@@ -1,5 +1,4 @@
-//! The car: its state, its control and its dynamics (SCENARIOS.md, "Car state, control,
-//! dynamics").
+//! The car: its state, its control and its dynamics (docs/model.md, "Dynamics").
 //!
 //! Names follow the paper: `x = [px, py, v, h]` is position, speed and heading
 //! (`h = pi/2` drives in `+y`), `u = [acc, steer]` with `steer` the heading rate.

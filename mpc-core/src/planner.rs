@@ -1,4 +1,4 @@
-//! The MPC planner (SCENARIOS.md, "The MPC planner").
+//! The MPC planner (docs/model.md, "Planner").
 //!
 //! Each step: from every initialization, `iterations` steps of plain gradient descent on
 //! the predicted cost `sum_{i=1..K} w . phi(x_i)` (plus an optional terminal cost at
