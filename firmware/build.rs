@@ -170,17 +170,14 @@ impl ToRust for Trace {
             inits.join(", ")
         );
         let _ = writeln!(o, "    warm_start: {},", self.planner.warm_start);
+        let _ = writeln!(o, "}};");
+        let _ = writeln!(o, "/// The driving cost's options.");
         let _ = writeln!(
             o,
-            "    collision: Combine::{},",
-            combine_variant(self.planner.collision)
-        );
-        let _ = writeln!(
-            o,
-            "    plan_indexing: PlanIndexing::{},",
+            "pub const DRIVING: Driving<L, N> = Driving::new(Combine::{}, PlanIndexing::{});",
+            combine_variant(self.planner.collision),
             indexing_variant(self.planner.plan_indexing)
         );
-        let _ = writeln!(o, "}};");
         let w = &self.weights;
         let lanes: Vec<String> = w[1..=self.lanes].iter().map(|b| f(*b)).collect();
         let _ = writeln!(

@@ -2,7 +2,7 @@
 //! rollout gave the planner, the planner's setup and weights, and the controls the host
 //! planner returned.
 
-use mpc_core::{Combine, Config, Control, Error, Model, PlanIndexing, State, Weights};
+use mpc_core::{Combine, Config, Control, Driving, Error, Model, PlanIndexing, State, Weights};
 
 /// One recorded step: what the planner was given and what the host planner returned.
 #[derive(Clone, Copy, Debug)]

@@ -1,4 +1,4 @@
-//! The car's cost features and their derivatives (docs/model.md, "Smooth building
+//! The car's cost features and their derivatives (docs/model.md, "Building
 //! blocks" and "Features").
 //!
 //! Every function here returns a value together with its exact derivative, so the
@@ -335,7 +335,7 @@ impl<const L: usize, R: Real> FeatureParams<L, R> {
 
 /// `f(z; s) = exp(-1/(s z))` for `z > 0`, else 0, and its derivative `f(z)/(s z^2)`.
 ///
-/// The building block of [`smooth_step`] as SCENARIOS.md defines it; the step itself
+/// The building block of [`smooth_step`] as docs/model.md ("Building blocks") defines it; the step itself
 /// evaluates the same quotient with one `exp` (see there).
 #[inline(always)]
 #[cfg(test)]

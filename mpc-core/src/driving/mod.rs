@@ -180,7 +180,7 @@ impl<R: Real> Plant<R> for Model<R> {
     }
 
     /// The hand-written pull-back through one step of the car (docs/model.md,
-    /// "Gradients").
+    /// "Planner").
     #[inline(always)]
     fn vjp(&self, tape: &Tape<R>, lambda: &State<R>) -> (State<R>, Control<R>) {
         let dt = self.dt;
