@@ -78,7 +78,8 @@ const _: () = assert!(
 #[entry]
 fn main() -> ! {
     // The planner and all its memory: a static, created at compile time.
-    static mut PLANNER: Planner<K, L, N> = Planner::new(trace::MODEL, trace::DRIVING, trace::CONFIG);
+    static mut PLANNER: Planner<K, L, N> =
+        Planner::new(trace::MODEL, trace::DRIVING, trace::CONFIG);
 
     let Some(core) = cortex_m::Peripherals::take() else {
         fail(output::Fatal::PeripheralsTaken);
