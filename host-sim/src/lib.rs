@@ -6,12 +6,16 @@
 //! crate alone ([`rng`]); firmware traces of a rollout ([`trace`]).
 #![forbid(unsafe_code)]
 
+pub mod cli;
 pub mod plot;
 pub mod report;
 pub mod rng;
 pub mod scenario;
+pub mod series;
+pub mod task;
 pub mod trace;
 pub mod world;
 
 pub use scenario::Scenario;
+pub use task::{PlantFile, PlantSpec, PlantTask, Registry, Task, TaskRollout, TaskRun};
 pub use world::{run, MathChoice, Rollout, Run};

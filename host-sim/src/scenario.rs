@@ -48,7 +48,8 @@ pub struct Error {
 }
 
 impl Error {
-    fn new(field: impl Into<String>, problem: impl Into<String>) -> Self {
+    /// An error about `field` (a dotted path; empty for the whole file).
+    pub fn new(field: impl Into<String>, problem: impl Into<String>) -> Self {
         Self {
             field: field.into(),
             problem: problem.into(),

@@ -203,6 +203,8 @@ pub enum RunError {
     },
     /// The scenario asks for a size the dispatch does not cover.
     Unsupported(String),
+    /// The rollout diverged: a true cost is not finite.
+    Diverged(String),
 }
 
 impl std::fmt::Display for RunError {
@@ -213,6 +215,7 @@ impl std::fmt::Display for RunError {
                 "the scenario has {expected} features but {got} weights were given"
             ),
             RunError::Unsupported(what) => write!(f, "unsupported: {what}"),
+            RunError::Diverged(what) => write!(f, "the rollout diverged: {what}"),
         }
     }
 }

@@ -147,6 +147,8 @@ pub use math::{DefaultMath, Libm, Libm64, Math, MathName};
 pub use math::{Fast, Mixed};
 pub use mpc::{Config, CostGradient, Mpc, StepInfo, MAX_INITS};
 pub use nalgebra::{SMatrix, SVector};
+/// The fixed-capacity containers of [`Config::inits`].
+pub use heapless;
 pub use plant::{Cost, Plant, StageEval};
 pub use real::Real;
 pub use terminal::{Axis, GridTable, NoTerminal, TerminalCost};

@@ -1,0 +1,922 @@
+//! Any plant in the simulator: the [`Task`] seam between a scenario and the tools.
+//!
+//! A [`Task`] is one scenario of one plant: its features and true weights, its start
+//! distribution, and closed-loop rollouts with given weights. The `host-sim` and
+//! `tuner` command lines, the tuner's searches, its result files and the generic
+//! pictures work on `dyn Task`, so they work for any plant:
+//!
+//! - the paper's car: every [`Scenario`] is a task (its own rollouts, pictures and
+//!   firmware traces stay as they are);
+//! - a plant of your own: implement [`PlantSpec`] (its parameters, names, and a
+//!   rollout that builds an [`mpc_core::Mpc`] and calls [`simulate`]); its scenario
+//!   files ([`PlantFile`]) name it with `plant = "<name>"`, and a [`Registry`] holds
+//!   the plants a program knows.
+//!
+//! # Rollouts of a generic plant
+//!
+//! [`simulate`] starts from the given state and, at every step `t = 0 .. steps`, asks
+//! the planner for `u_t`, moves the plant with its own dynamics in `libm` math
+//! (whatever math the planner uses) and adds the true stage cost `w_true . phi(x_{t+1},
+//! u_t)` (normalized true weights; the same stage structure as the planner's
+//! prediction). A step the planner refuses applies the plant's safe control and is
+//! counted. A non-finite true cost is an error ([`RunError::Diverged`]), never a
+//! number.
+
+use crate::rng::Rng;
+use crate::scenario::{field_path, Dist, Error as FieldError, Scenario};
+use crate::world::{self, MathChoice, Rollout, Run, RunError};
+use mpc_core::{Config, Cost, Libm, Math, Mpc, Plant, Vector};
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::sync::Arc;
+use std::time::{Duration, Instant};
+
+/// One rollout to run on a [`Task`].
+#[derive(Clone, Copy, Debug)]
+pub struct TaskRun<'a> {
+    /// Cost weights for the planner, in feature order (normalized by the planner).
+    pub weights: &'a [f64],
+    /// The start state, in state order.
+    pub start: &'a [f32],
+    /// The controller's math.
+    pub math: MathChoice,
+    /// Keep every step (for JSON and plots); off for fitness evaluations.
+    pub record: bool,
+    /// Disturbances: the seed of the scenario's wind, where a task has one (the car's
+    /// scenario 4); `None` for none.
+    pub wind_seed: Option<u64>,
+}
+
+impl<'a> TaskRun<'a> {
+    /// A rollout with `weights` from `start`: libm math, not recorded, no wind.
+    pub fn new(weights: &'a [f64], start: &'a [f32]) -> Self {
+        Self {
+            weights,
+            start,
+            math: MathChoice::Libm,
+            record: false,
+            wind_seed: None,
+        }
+    }
+}
+
+/// One step of a recorded generic rollout.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskStep {
+    /// The time step.
+    pub t: usize,
+    /// The state before the step, in state order.
+    pub state: Vec<f32>,
+    /// The control applied.
+    pub control: Vec<f32>,
+    /// The true stage cost of the step.
+    pub cost: f32,
+    /// The feature values of the step, in feature order.
+    pub features: Vec<f32>,
+    /// The planner's predicted states `x_1 .. x_K` for its chosen plan.
+    pub predicted: Vec<Vec<f32>>,
+    /// The planner's error at this step, if it refused (the safe control was applied).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub fault: Option<String>,
+}
+
+/// One outcome of a rollout (one for most tasks; the car's hypotheses give several).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskOutcome {
+    /// The outcome's name (`"only"` with a single outcome).
+    pub name: String,
+    /// Its probability.
+    pub probability: f64,
+    /// The sum of the true cost over the steps.
+    pub true_cost: f64,
+    /// Steps at which the planner refused.
+    pub faults: usize,
+    /// Every step (empty unless recorded).
+    pub steps: Vec<TaskStep>,
+}
+
+/// A finished rollout of any plant.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct TaskRollout {
+    /// The scenario's name.
+    pub scenario: String,
+    /// The plant's name.
+    pub plant: String,
+    /// The controller's math.
+    pub math: MathChoice,
+    /// The start state.
+    pub start: Vec<f32>,
+    /// The cost weights the planner used (normalized to unit length).
+    pub weights: Vec<f32>,
+    /// The names of the features, in order.
+    pub feature_names: Vec<String>,
+    /// The names of the state entries.
+    pub state_names: Vec<String>,
+    /// The names of the control entries.
+    pub control_names: Vec<String>,
+    /// The rollout's true cost (the probability-weighted mean over the outcomes).
+    pub true_cost: f64,
+    /// One entry per outcome.
+    pub outcomes: Vec<TaskOutcome>,
+    /// Wall time spent in the planner (not serialized).
+    #[serde(skip)]
+    pub planner_time: Duration,
+    /// The number of planner steps timed.
+    #[serde(skip)]
+    pub planner_steps: usize,
+}
+
+/// Search defaults a scenario file may carry (recorded in a result's settings).
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SearchDefaults {
+    /// Training starts per fitness evaluation.
+    #[serde(default = "one")]
+    pub inits: usize,
+    /// CMA-ES's first step size.
+    #[serde(default = "paper_sigma0")]
+    pub sigma0: f64,
+}
+
+fn one() -> usize {
+    1
+}
+fn paper_sigma0() -> f64 {
+    0.05
+}
+
+impl Default for SearchDefaults {
+    /// The paper's protocol: one start, `sigma0 = 0.05`.
+    fn default() -> Self {
+        Self {
+            inits: 1,
+            sigma0: 0.05,
+        }
+    }
+}
+
+/// One scenario of one plant, as the tools see it (see the module docs).
+pub trait Task: Send + Sync {
+    /// The scenario's name.
+    fn name(&self) -> &str;
+    /// One line on what the scenario is.
+    fn description(&self) -> &str;
+    /// The plant's name (`car` for the paper's scenarios).
+    fn plant(&self) -> &str;
+    /// The feature names, in order.
+    fn feature_names(&self) -> Vec<String>;
+    /// The state entries' names.
+    fn state_names(&self) -> Vec<String>;
+    /// The control entries' names.
+    fn control_names(&self) -> Vec<String>;
+    /// The true cost's weights, in feature order.
+    fn true_weights(&self) -> Vec<f64>;
+    /// Other weights the scenario names (the car: `paper`, the paper's surrogate).
+    fn named_weights(&self, _name: &str) -> Option<Vec<f64>> {
+        None
+    }
+    /// The nominal start.
+    fn nominal_start(&self) -> Vec<f32>;
+    /// A start drawn from the scenario's distribution with `seed`.
+    fn sample_start(&self, seed: u64) -> Vec<f32>;
+    /// Whether the task has disturbances that [`TaskRun::wind_seed`] turns on.
+    fn has_wind(&self) -> bool {
+        false
+    }
+    /// The scenario file's search defaults.
+    fn search_defaults(&self) -> SearchDefaults {
+        SearchDefaults::default()
+    }
+    /// The scenario as a file (parses back to an equal scenario).
+    fn to_toml(&self) -> String;
+    /// Runs one closed-loop rollout.
+    fn rollout(&self, run: &TaskRun<'_>) -> Result<TaskRollout, RunError>;
+    /// What a rollout did, in words: one line per outcome.
+    fn behaviour(&self, rollout: &TaskRollout) -> Vec<String>;
+    /// The paper's car scenario behind this task, if it is one (for its road pictures
+    /// and firmware traces).
+    fn car(&self) -> Option<&Scenario> {
+        None
+    }
+
+    /// Checks a start state: its length and finiteness.
+    fn check_start(&self, start: &[f32]) -> Result<(), String> {
+        let names = self.state_names();
+        if start.len() != names.len() {
+            return Err(format!(
+                "a start of scenario {} has {} entries ({}); got {}",
+                self.name(),
+                names.len(),
+                names.join(","),
+                start.len()
+            ));
+        }
+        if !start.iter().all(|x| x.is_finite()) {
+            return Err("every entry of the start must be a finite f32".into());
+        }
+        Ok(())
+    }
+}
+
+impl std::fmt::Debug for dyn Task {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Task({} of plant {})", self.name(), self.plant())
+    }
+}
+
+fn car_rollout_to_task(r: Rollout) -> TaskRollout {
+    TaskRollout {
+        scenario: r.scenario,
+        plant: "car".into(),
+        math: r.math,
+        start: r.start.to_vec(),
+        weights: r.weights,
+        feature_names: r.feature_names,
+        state_names: car_state_names(),
+        control_names: car_control_names(),
+        true_cost: r.true_cost,
+        outcomes: r
+            .outcomes
+            .into_iter()
+            .map(|o| TaskOutcome {
+                name: o.name,
+                probability: o.probability,
+                true_cost: o.true_cost,
+                faults: o.faults,
+                steps: o
+                    .steps
+                    .into_iter()
+                    .map(|s| TaskStep {
+                        t: s.t,
+                        state: s.robot.to_vec(),
+                        control: s.control.to_vec(),
+                        cost: s.cost,
+                        features: s.features,
+                        predicted: s.predicted.iter().map(|p| p.to_vec()).collect(),
+                        fault: s.fault,
+                    })
+                    .collect(),
+            })
+            .collect(),
+        planner_time: r.planner_time,
+        planner_steps: r.planner_steps,
+    }
+}
+
+fn car_state_names() -> Vec<String> {
+    ["px", "py", "v", "h"].map(String::from).to_vec()
+}
+
+fn car_control_names() -> Vec<String> {
+    ["acc", "steer"].map(String::from).to_vec()
+}
+
+/// The paper's car scenarios are tasks.
+impl Task for Scenario {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn description(&self) -> &str {
+        &self.description
+    }
+    fn plant(&self) -> &str {
+        "car"
+    }
+    fn feature_names(&self) -> Vec<String> {
+        crate::report::feature_names(self)
+            .into_iter()
+            .map(String::from)
+            .collect()
+    }
+    fn state_names(&self) -> Vec<String> {
+        car_state_names()
+    }
+    fn control_names(&self) -> Vec<String> {
+        car_control_names()
+    }
+    fn true_weights(&self) -> Vec<f64> {
+        self.true_weights.clone()
+    }
+    fn named_weights(&self, name: &str) -> Option<Vec<f64>> {
+        (name == "paper")
+            .then(|| self.paper_weights.clone())
+            .flatten()
+    }
+    fn nominal_start(&self) -> Vec<f32> {
+        self.robot.start.nominal().to_vec()
+    }
+    fn sample_start(&self, seed: u64) -> Vec<f32> {
+        world::sample_start(self, seed).to_vec()
+    }
+    fn has_wind(&self) -> bool {
+        true
+    }
+    fn to_toml(&self) -> String {
+        Scenario::to_toml(self)
+    }
+    fn rollout(&self, run: &TaskRun<'_>) -> Result<TaskRollout, RunError> {
+        let start: [f32; 4] = run.start.try_into().map_err(|_| {
+            RunError::Unsupported(format!(
+                "a car start has 4 entries, got {}",
+                run.start.len()
+            ))
+        })?;
+        let wind = run.wind_seed.map(|s| world::wind_sequence(self, s));
+        let mut r = Run::new(self, run.weights, start);
+        r.math = run.math;
+        r.record = run.record;
+        r.wind = wind.as_deref();
+        let rollout = world::run(&r)?;
+        Ok(car_rollout_to_task(rollout))
+    }
+    fn behaviour(&self, rollout: &TaskRollout) -> Vec<String> {
+        rollout
+            .outcomes
+            .iter()
+            .map(|o| format!("{}: true cost {:.4}", o.name, o.true_cost))
+            .collect()
+    }
+    fn car(&self) -> Option<&Scenario> {
+        Some(self)
+    }
+}
+
+/// The planner settings of a generic scenario file.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlannerFile {
+    /// The horizon `K` (the plant's program must be built for it).
+    pub horizon: usize,
+    /// Gradient steps per initialization.
+    pub iterations: u32,
+    /// The learning rate.
+    pub learning_rate: f64,
+    /// The initializations: one control each, repeated over the horizon.
+    pub inits: Vec<Vec<f64>>,
+    /// Start from the previous plan too.
+    #[serde(default)]
+    pub warm_start: bool,
+}
+
+/// A scenario file of a plant of your own (`plant = "<name>"`): the plant's
+/// parameters (`[plant]`, the plant's own type), the planner, the start distribution
+/// (one truncated normal per state entry, by name), the steps and the true weights (by
+/// feature name), and optional search defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PlantFile<P> {
+    /// The scenario's name.
+    pub name: String,
+    /// One line on what it is.
+    #[serde(default)]
+    pub description: String,
+    /// The plant's name: which [`PlantSpec`] reads this file.
+    #[serde(rename = "plant")]
+    pub plant_name: String,
+    /// Control steps per rollout.
+    pub steps: usize,
+    /// The true cost's weights by feature name (features not named weigh 0).
+    pub true_weights: BTreeMap<String, f64>,
+    /// The plant's parameters.
+    #[serde(rename = "params")]
+    pub plant: P,
+    /// The planner's settings.
+    pub planner: PlannerFile,
+    /// The start distribution: one entry per state name.
+    pub start: BTreeMap<String, Dist>,
+    /// Search defaults (the number of training starts, `sigma0`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub search: Option<SearchDefaults>,
+}
+
+/// A plant of your own, as the simulator and the tuner need it.
+///
+/// `rollout` builds the planner (`mpc_core::Mpc::new(plant, cost, file.config()?)`) for
+/// the horizon the program is built for and hands it to [`simulate`]; it is generic
+/// over the planner's math, which the tools choose.
+pub trait PlantSpec: Send + Sync + Sized + 'static {
+    /// The plant's name in scenario files.
+    const PLANT: &'static str;
+    /// The names of the state entries, in order.
+    const STATES: &'static [&'static str];
+    /// The names of the control entries, in order.
+    const CONTROLS: &'static [&'static str];
+    /// The names of the features, in order.
+    const FEATURES: &'static [&'static str];
+    /// The plant's parameters (`[params]` of a scenario file).
+    type Params: Serialize + DeserializeOwned + Clone + std::fmt::Debug + PartialEq + Send + Sync;
+
+    /// Checks the parameters, naming the field (`params.<field>`) of a bad one.
+    fn validate(params: &Self::Params) -> Result<(), FieldError>;
+
+    /// One closed-loop rollout of `file` with the planner's math `M`.
+    fn rollout<M: Math<R = f32>>(
+        file: &PlantFile<Self::Params>,
+        run: &TaskRun<'_>,
+    ) -> Result<TaskRollout, RunError>;
+
+    /// What a rollout did, in words (one line per outcome); by default its true cost.
+    fn behaviour(_file: &PlantFile<Self::Params>, rollout: &TaskRollout) -> Vec<String> {
+        rollout
+            .outcomes
+            .iter()
+            .map(|o| format!("{}: true cost {:.4}", o.name, o.true_cost))
+            .collect()
+    }
+}
+
+fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), FieldError> {
+    if !x.is_finite() {
+        return Err(FieldError::new(field, format!("must be finite, got {x}")));
+    }
+    if x < lo || x > hi {
+        return Err(FieldError::new(
+            field,
+            format!("must be between {lo} and {hi}, got {x}"),
+        ));
+    }
+    Ok(())
+}
+
+/// `x` fits an `f32` as a finite number.
+fn f32_finite(field: &str, x: f64) -> Result<(), FieldError> {
+    if !(x as f32).is_finite() {
+        return Err(FieldError::new(field, format!("{x} does not fit an f32")));
+    }
+    Ok(())
+}
+
+impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
+    /// Parses and checks a scenario file's text for plant `S`.
+    pub fn from_toml<S: PlantSpec<Params = P>>(text: &str) -> Result<Self, FieldError> {
+        let de = toml::Deserializer::parse(text)
+            .map_err(|e| FieldError::new("", e.to_string().trim_end().to_owned()))?;
+        let f: PlantFile<P> = serde_path_to_error::deserialize(de).map_err(|e| {
+            let path = e.path().to_string();
+            let message = e.inner().to_string();
+            FieldError::new(field_path(&path, &message), message.trim_end().to_owned())
+        })?;
+        f.validate::<S>()?;
+        Ok(f)
+    }
+
+    /// The file as TOML text.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).unwrap_or_default()
+    }
+
+    /// Checks every field for plant `S`.
+    pub fn validate<S: PlantSpec<Params = P>>(&self) -> Result<(), FieldError> {
+        if self.plant_name != S::PLANT {
+            return Err(FieldError::new(
+                "plant",
+                format!("expected {:?}, got {:?}", S::PLANT, self.plant_name),
+            ));
+        }
+        if self.name.is_empty() || self.name.len() > 64 {
+            return Err(FieldError::new("name", "must be 1 to 64 characters"));
+        }
+        if self.steps == 0 || self.steps > 100_000 {
+            return Err(FieldError::new(
+                "steps",
+                format!("must be 1 to 100000, got {}", self.steps),
+            ));
+        }
+        for (name, w) in &self.true_weights {
+            let field = format!("true_weights.{name}");
+            if !S::FEATURES.contains(&name.as_str()) {
+                return Err(FieldError::new(
+                    &field,
+                    format!("no such feature (the features: {})", S::FEATURES.join(", ")),
+                ));
+            }
+            finite_in(&field, *w, 0.0, 1e6)?;
+        }
+        if self.true_weights().iter().all(|w| *w == 0.0) {
+            return Err(FieldError::new(
+                "true_weights",
+                "at least one weight must be positive",
+            ));
+        }
+        for name in S::STATES {
+            let Some(d) = self.start.get(*name) else {
+                return Err(FieldError::new(
+                    format!("start.{name}"),
+                    "missing (every state entry needs a start distribution)",
+                ));
+            };
+            let field = format!("start.{name}");
+            finite_in(&format!("{field}.mean"), d.mean, -1e6, 1e6)?;
+            finite_in(&format!("{field}.std"), d.std, 0.0, 1e6)?;
+            if d.min.is_nan() || d.max.is_nan() || d.min > d.mean || d.max < d.mean {
+                return Err(FieldError::new(
+                    &field,
+                    format!(
+                        "needs min <= mean <= max, got {} <= {} <= {}",
+                        d.min, d.mean, d.max
+                    ),
+                ));
+            }
+        }
+        if let Some(extra) = self.start.keys().find(|k| !S::STATES.contains(&k.as_str())) {
+            return Err(FieldError::new(
+                format!("start.{extra}"),
+                format!("no such state entry (the state: {})", S::STATES.join(", ")),
+            ));
+        }
+        let p = &self.planner;
+        if p.horizon == 0 || p.horizon > 1000 {
+            return Err(FieldError::new("planner.horizon", "must be 1 to 1000"));
+        }
+        if p.iterations == 0 || p.iterations > 100_000 {
+            return Err(FieldError::new("planner.iterations", "must be 1 to 100000"));
+        }
+        finite_in("planner.learning_rate", p.learning_rate, 1e-9, 1e3)?;
+        if p.learning_rate <= 0.0 {
+            return Err(FieldError::new("planner.learning_rate", "must be positive"));
+        }
+        if p.inits.is_empty() && !p.warm_start {
+            return Err(FieldError::new(
+                "planner.inits",
+                "needs at least one initialization (or warm_start = true)",
+            ));
+        }
+        if p.inits.len() > mpc_core::MAX_INITS {
+            return Err(FieldError::new(
+                "planner.inits",
+                format!("at most {} initializations", mpc_core::MAX_INITS),
+            ));
+        }
+        for (i, u) in p.inits.iter().enumerate() {
+            if u.len() != S::CONTROLS.len() {
+                return Err(FieldError::new(
+                    format!("planner.inits.{i}"),
+                    format!(
+                        "a control has {} entries ({}), got {}",
+                        S::CONTROLS.len(),
+                        S::CONTROLS.join(", "),
+                        u.len()
+                    ),
+                ));
+            }
+            for (j, x) in u.iter().enumerate() {
+                finite_in(&format!("planner.inits.{i}.{j}"), *x, -1e6, 1e6)?;
+                f32_finite(&format!("planner.inits.{i}.{j}"), *x)?;
+            }
+        }
+        if let Some(s) = &self.search {
+            if s.inits == 0 || s.inits > 10_000 {
+                return Err(FieldError::new("search.inits", "must be 1 to 10000"));
+            }
+            finite_in("search.sigma0", s.sigma0, 1e-9, 10.0)?;
+        }
+        S::validate(&self.plant)
+    }
+
+    /// The true weights in feature order (features the file does not name weigh 0).
+    pub fn true_weights_for(&self, features: &[&str]) -> Vec<f64> {
+        features
+            .iter()
+            .map(|f| self.true_weights.get(*f).copied().unwrap_or(0.0))
+            .collect()
+    }
+
+    fn true_weights(&self) -> Vec<f64> {
+        self.true_weights.values().copied().collect()
+    }
+
+    /// The planner's configuration for control vector type `U` (an `f32` vector).
+    pub fn config<U: Vector<f32>>(&self) -> Result<Config<f32, U>, RunError> {
+        let mut inits = mpc_core::heapless::Vec::new();
+        for u in &self.planner.inits {
+            let v: Vec<f32> = u.iter().map(|x| *x as f32).collect();
+            let u = U::from_entries(&v).map_err(|e| RunError::Unsupported(e.to_string()))?;
+            inits
+                .push(u)
+                .map_err(|_| RunError::Unsupported("too many initializations".into()))?;
+        }
+        Ok(Config {
+            iterations: self.planner.iterations,
+            learning_rate: self.planner.learning_rate as f32,
+            inits,
+            warm_start: self.planner.warm_start,
+        })
+    }
+
+    /// The start distribution in state order, for plant `S`.
+    fn dists<S: PlantSpec>(&self) -> Vec<Dist> {
+        S::STATES
+            .iter()
+            .map(|n| {
+                self.start.get(*n).copied().unwrap_or(Dist {
+                    mean: 0.0,
+                    std: 0.0,
+                    min: f64::NEG_INFINITY,
+                    max: f64::INFINITY,
+                })
+            })
+            .collect()
+    }
+}
+
+/// One closed-loop rollout of a generic plant (see the module docs): `planner` plans
+/// from the run's start with the run's weights; `context(t, x)` gives the cost's
+/// context at step `t` in state `x`.
+pub fn simulate<P, C, const K: usize, M, F>(
+    file: &PlantFile<impl Serialize + DeserializeOwned + Clone>,
+    run: &TaskRun<'_>,
+    names: (
+        &'static [&'static str],
+        &'static [&'static str],
+        &'static [&'static str],
+    ),
+    mut planner: Mpc<P, C, K, M>,
+    mut context: F,
+) -> Result<TaskRollout, RunError>
+where
+    M: Math<R = f32>,
+    P: Plant<f32>,
+    C: Cost<f32, P>,
+    F: FnMut(u32, &P::State) -> C::Context<'static>,
+{
+    let (states, controls, features) = names;
+    if file.planner.horizon != K {
+        return Err(RunError::Unsupported(format!(
+            "horizon {} (this program's planner for plant {} has K = {K})",
+            file.planner.horizon, file.plant_name
+        )));
+    }
+    if run.weights.len() != features.len() {
+        return Err(RunError::WrongWeightCount {
+            expected: features.len(),
+            got: run.weights.len(),
+        });
+    }
+    let to = |v: &[f32]| v.to_vec();
+    let weights_f32: Vec<f32> = run.weights.iter().map(|w| *w as f32).collect();
+    let w = C::Features::from_entries(&weights_f32)
+        .map_err(|e| RunError::Unsupported(e.to_string()))?;
+    let used = mpc_core::normalized(&w).unwrap_or(C::Features::ZERO);
+    let true_f32: Vec<f32> = file
+        .true_weights_for(features)
+        .iter()
+        .map(|w| *w as f32)
+        .collect();
+    let true_w = C::Features::from_entries(&true_f32)
+        .and_then(|w| mpc_core::normalized(&w))
+        .map_err(|e| RunError::Unsupported(format!("true weights: {e}")))?;
+    let mut x = P::State::from_entries(run.start).map_err(|_| {
+        RunError::Unsupported(format!(
+            "a start has {} entries ({}), got {}",
+            states.len(),
+            states.join(","),
+            run.start.len()
+        ))
+    })?;
+    let mut stage = [C::STAGE];
+    let mut total = 0.0f64;
+    let mut faults = 0;
+    let mut steps = Vec::new();
+    let mut planner_time = Duration::ZERO;
+    for t in 0..file.steps {
+        let tu = u32::try_from(t).unwrap_or(u32::MAX);
+        let ctx = context(tu, &x);
+        let clock = Instant::now();
+        let result = planner.plan(&x, &ctx, tu, &w);
+        planner_time += clock.elapsed();
+        let (u, fault) = match result {
+            Ok(u) => (u, None),
+            Err(f) => {
+                faults += 1;
+                (f.control, Some(f.error.to_string()))
+            }
+        };
+        let plant = planner.plant();
+        let next = plant.step::<Libm>(&x, &plant.cache::<Libm>(&x), &u).0;
+        let cost = planner.cost();
+        cost.prepare::<Libm>(plant, &ctx, tu, &mut stage)
+            .map_err(|e| RunError::Unsupported(format!("the world's context at t = {t}: {e}")))?;
+        let params = cost.params(plant);
+        let [st] = &stage;
+        let phi = cost.values::<Libm>(&params, st, &next, &u);
+        let c = true_w.dot(&phi);
+        if !c.is_finite() {
+            return Err(RunError::Diverged(format!(
+                "the true cost of step {t} is {c} (state {:?})",
+                next.entries().collect::<Vec<f32>>()
+            )));
+        }
+        total += f64::from(c);
+        if run.record {
+            steps.push(TaskStep {
+                t,
+                state: x.entries().collect(),
+                control: u.entries().collect(),
+                cost: c,
+                features: phi.entries().collect(),
+                predicted: planner
+                    .predicted_states(&x)
+                    .iter()
+                    .map(|p| p.entries().collect())
+                    .collect(),
+                fault,
+            });
+        }
+        x = next;
+    }
+    Ok(TaskRollout {
+        scenario: file.name.clone(),
+        plant: file.plant_name.clone(),
+        math: run.math,
+        start: to(run.start),
+        weights: used.entries().collect(),
+        feature_names: features.iter().map(|s| s.to_string()).collect(),
+        state_names: states.iter().map(|s| s.to_string()).collect(),
+        control_names: controls.iter().map(|s| s.to_string()).collect(),
+        true_cost: total,
+        outcomes: vec![TaskOutcome {
+            name: "only".into(),
+            probability: 1.0,
+            true_cost: total,
+            faults,
+            steps,
+        }],
+        planner_time,
+        planner_steps: file.steps,
+    })
+}
+
+/// A [`PlantFile`] of plant `S` as a [`Task`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantTask<S: PlantSpec> {
+    /// The scenario file.
+    pub file: PlantFile<S::Params>,
+}
+
+impl<S: PlantSpec> Task for PlantTask<S> {
+    fn name(&self) -> &str {
+        &self.file.name
+    }
+    fn description(&self) -> &str {
+        &self.file.description
+    }
+    fn plant(&self) -> &str {
+        S::PLANT
+    }
+    fn feature_names(&self) -> Vec<String> {
+        S::FEATURES.iter().map(|s| s.to_string()).collect()
+    }
+    fn state_names(&self) -> Vec<String> {
+        S::STATES.iter().map(|s| s.to_string()).collect()
+    }
+    fn control_names(&self) -> Vec<String> {
+        S::CONTROLS.iter().map(|s| s.to_string()).collect()
+    }
+    fn true_weights(&self) -> Vec<f64> {
+        self.file.true_weights_for(S::FEATURES)
+    }
+    fn nominal_start(&self) -> Vec<f32> {
+        self.file
+            .dists::<S>()
+            .iter()
+            .map(|d| d.mean as f32)
+            .collect()
+    }
+    fn sample_start(&self, seed: u64) -> Vec<f32> {
+        let mut rng = Rng::stream(seed, 0);
+        self.file
+            .dists::<S>()
+            .iter()
+            .map(|d| rng.truncated_normal(d.mean, d.std, d.min, d.max) as f32)
+            .collect()
+    }
+    fn search_defaults(&self) -> SearchDefaults {
+        self.file.search.unwrap_or_default()
+    }
+    fn to_toml(&self) -> String {
+        self.file.to_toml()
+    }
+    fn rollout(&self, run: &TaskRun<'_>) -> Result<TaskRollout, RunError> {
+        if run.wind_seed.is_some() {
+            return Err(RunError::Unsupported(format!(
+                "wind: plant {} has no disturbance model",
+                S::PLANT
+            )));
+        }
+        match run.math {
+            MathChoice::Libm => S::rollout::<Libm>(&self.file, run),
+            MathChoice::Mixed => S::rollout::<mpc_core::Mixed>(&self.file, run),
+            MathChoice::Fast => S::rollout::<mpc_core::Fast>(&self.file, run),
+            MathChoice::F64 => Err(RunError::Unsupported(format!(
+                "f64 math for plant {} (libm, mixed and fast are f32)",
+                S::PLANT
+            ))),
+        }
+    }
+    fn behaviour(&self, rollout: &TaskRollout) -> Vec<String> {
+        S::behaviour(&self.file, rollout)
+    }
+}
+
+/// How a registered plant reads its scenario files.
+type Parse = fn(&str) -> Result<Arc<dyn Task>, FieldError>;
+
+fn parse_plant<S: PlantSpec>(text: &str) -> Result<Arc<dyn Task>, FieldError> {
+    Ok(Arc::new(PlantTask::<S> {
+        file: PlantFile::from_toml::<S>(text)?,
+    }))
+}
+
+/// The plants and built-in scenarios a program knows: the paper's car always, and the
+/// plants added with [`Registry::with`].
+#[derive(Clone, Debug, Default)]
+pub struct Registry {
+    plants: Vec<(&'static str, Parse)>,
+    builtins: Vec<(&'static str, &'static str, &'static str)>,
+}
+
+impl Registry {
+    /// The paper's car and its three scenarios.
+    pub fn car() -> Self {
+        Self {
+            plants: Vec::new(),
+            builtins: crate::scenario::BUILTIN
+                .iter()
+                .map(|(n, t)| (*n, "car", *t))
+                .collect(),
+        }
+    }
+
+    /// Adds plant `S` with its built-in scenarios (`(name, TOML text)`).
+    pub fn with<S: PlantSpec>(mut self, builtins: &[(&'static str, &'static str)]) -> Self {
+        self.plants.push((S::PLANT, parse_plant::<S>));
+        for (name, text) in builtins {
+            self.builtins.push((name, S::PLANT, text));
+        }
+        self
+    }
+
+    /// The built-in scenarios' names.
+    pub fn builtin_names(&self) -> Vec<&'static str> {
+        self.builtins.iter().map(|(n, _, _)| *n).collect()
+    }
+
+    /// Parses a scenario file's text: a file with `plant = "<name>"` for a registered
+    /// plant, or else the car's format.
+    pub fn parse(&self, text: &str) -> Result<Arc<dyn Task>, FieldError> {
+        let plant = toml::from_str::<toml::Table>(text)
+            .ok()
+            .and_then(|t| t.get("plant").and_then(|p| p.as_str()).map(str::to_owned));
+        match plant {
+            None => Ok(Arc::new(Scenario::from_toml(text)?)),
+            Some(name) => match self.plants.iter().find(|(n, _)| *n == name) {
+                Some((_, parse)) => parse(text),
+                None => {
+                    let known: Vec<&str> = std::iter::once("car")
+                        .chain(self.plants.iter().map(|(n, _)| *n))
+                        .collect();
+                    Err(FieldError::new(
+                        "plant",
+                        format!(
+                            "unknown plant {name:?} (this program knows: {}; the car's files have no `plant` key)",
+                            known.join(", ")
+                        ),
+                    ))
+                }
+            },
+        }
+    }
+
+    /// A built-in scenario by name, or else a scenario file.
+    pub fn load(&self, name_or_path: &str) -> Result<Arc<dyn Task>, FieldError> {
+        if let Some((_, _, text)) = self.builtins.iter().find(|(n, _, _)| *n == name_or_path) {
+            return self.parse(text);
+        }
+        let path = std::path::Path::new(name_or_path);
+        if !path.exists() {
+            return Err(FieldError::new(
+                "",
+                format!(
+                    "no scenario `{name_or_path}`: not a built-in ({}) and no such file",
+                    self.builtin_names().join(", ")
+                ),
+            ));
+        }
+        let text = std::fs::read_to_string(path)
+            .map_err(|e| FieldError::new("", format!("cannot read {}: {e}", path.display())))?;
+        self.parse(&text)
+    }
+}
+
+/// The normalized weights' `f32` rounding is what the planner uses: the same check as
+/// the planner's (`NonFiniteWeights`, `ZeroWeights`), at parse time.
+pub fn check_weights(weights: &[f64]) -> Result<(), String> {
+    if weights.iter().any(|w| !(*w as f32).is_finite()) {
+        return Err("every weight must be a finite f32 (within ±3.4e38)".into());
+    }
+    if weights.iter().all(|w| (*w as f32) == 0.0) {
+        return Err("the weights are all zero (in f32)".into());
+    }
+    Ok(())
+}
