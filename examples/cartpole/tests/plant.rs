@@ -32,6 +32,7 @@ fn automatic_derivatives_pass_the_gradient_check_with_the_clamp_active() {
     assert_eq!(r.refused, 0);
     assert!(r.compared > 1200, "{r:?}");
     assert!(r.max_error < 1e-6, "{r:?}");
+    eprintln!("gradient check, cart-pole: {r:?}");
 }
 
 #[test]

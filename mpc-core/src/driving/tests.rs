@@ -643,6 +643,7 @@ mod seam {
         };
         let ra = check_gradient(&mut auto, &others(), &wv, &auto_ranges, 300, 7).unwrap();
         assert!(ra.max_error < 1e-6, "automatic: {ra:?}");
+        std::eprintln!("gradient check, car: hand-written {r:?}, automatic {ra:?}");
         assert_eq!(ra.compared + ra.kinks, r.compared + r.kinks);
     }
 
@@ -683,6 +684,7 @@ mod seam {
             }
         }
         assert!(worst < 1e-11, "worst difference {worst:e}");
+        std::eprintln!("automatic vs hand-written gradient, car: worst difference {worst:e}");
     }
 
     /// The car's pull-back with the steering derivative off by 10 %.
