@@ -356,7 +356,16 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
     r.wind = wind.as_deref();
     r.record = true;
     let rollout = run(&r).map_err(|e| e.to_string())?;
-    print!("{}", summary(scenario, &rollout, &weights_name));
+    // With `--json -` standard output carries the JSON alone; words go to stderr.
+    let json_to_stdout = args.json.as_deref() == Some("-");
+    let say = |text: String| {
+        if json_to_stdout {
+            eprint!("{text}");
+        } else {
+            print!("{text}");
+        }
+    };
+    say(summary(scenario, &rollout, &weights_name));
     if let Some(path) = &args.plot {
         let mut panels = vec![crate::plot::Panel {
             title: weights_name.clone(),
@@ -376,7 +385,7 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
             );
         }
         crate::plot::draw(scenario, &panels, path).map_err(|e| e.to_string())?;
-        println!("wrote {}", path.display());
+        say(format!("wrote {}\n", path.display()));
     }
     if let Some(path) = &args.json {
         let text = serde_json::to_string_pretty(&rollout).map_err(|e| e.to_string())?;
@@ -385,7 +394,7 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
             writeln!(out, "{text}").map_err(|e| e.to_string())?;
         } else {
             std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {path}: {e}"))?;
-            println!("wrote {path}");
+            say(format!("wrote {path}\n"));
         }
     }
     Ok(())

@@ -72,8 +72,9 @@ fn json_to_stdout_and_given_weights_and_start() {
         "-",
     ]);
     assert!(ok, "{err}");
-    let json_start = out.find('{').expect("JSON on stdout");
-    let v: serde_json::Value = serde_json::from_str(&out[json_start..]).expect("JSON");
+    // Standard output is the JSON alone (`| jq .` works); the summary goes to stderr.
+    let v: serde_json::Value = serde_json::from_str(&out).expect("stdout is JSON only");
+    assert!(err.contains("true cost"), "{err}");
     // f32 values are written in their shortest round-trip form.
     assert_eq!(v["start"][0].as_f64().map(|x| x as f32), Some(0.01f32));
     assert_eq!(v["outcomes"][0]["steps"].as_array().map(Vec::len), Some(15));
