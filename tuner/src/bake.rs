@@ -1,18 +1,33 @@
-//! Baking: tuned weights into Rust constants for `mpc-core` and a C header, with
-//! provenance, deterministically (the same results give the same bytes: no timestamps,
-//! floats in Rust's shortest round-trip form). Constant names follow
-//! [`trace_format::const_name`], the rule the firmware's build script uses too.
+//! Baking: tuned weights into Rust constants and a C header, with provenance,
+//! deterministically (the same results give the same bytes: no timestamps, floats in
+//! Rust's shortest round-trip form). Constant names follow [`trace_format::const_name`],
+//! the rule the firmware's build script uses too.
+//!
+//! - The paper's car: `mpc_core::tuned` (one `Weights` constant per scenario) and
+//!   `include/ocd_weights.h` (one array per scenario, and the feature indices of each
+//!   road), the default paths [`RUST_OUT`] and [`HEADER_OUT`].
+//! - Any other plant (a result with a `plant` key): a Rust module with, per scenario
+//!   `<S>` (the scenario's [`const_name`]), `pub const <S>: [f32; F]` (the weights in
+//!   feature order) and `pub const <S>_FEATURES: [&str; F]` (the feature names), and a
+//!   C header with `#define OCD_<S>_LEN F`, one `#define OCD_<S>_<FEATURE> i` per
+//!   feature and `static const float OCD_<S>[OCD_<S>_LEN]`, written where the caller
+//!   says (there are no default paths). Two names that give the same constant are
+//!   refused.
 
 use crate::result::SearchResult;
 use host_sim::scenario::Scenario;
+use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use trace_format::const_name;
 
-/// The default output paths, relative to the workspace root.
+/// The default output paths, relative to the workspace root (the car's results only).
 pub const RUST_OUT: &str = "mpc-core/src/tuned.rs";
-/// The default C header path.
+/// The default C header path (the car's results only).
 pub const HEADER_OUT: &str = "include/ocd_weights.h";
+
+/// The longest line rustfmt leaves alone; longer generated lines get `#[rustfmt::skip]`.
+const RUSTFMT_WIDTH: usize = 100;
 
 /// One result to bake.
 #[derive(Clone, Debug)]
@@ -21,12 +36,24 @@ pub struct Baked {
     pub path: String,
     /// The result.
     pub result: SearchResult,
-    /// The scenario's number of lanes.
-    pub lanes: usize,
+    /// The car scenario's number of lanes; `None` for a result of another plant.
+    pub lanes: Option<usize>,
+}
+
+/// Text that goes into a comment of the generated files: no line breaks or other
+/// control characters, and nothing that ends a C comment.
+fn check_comment_text(what: &str, text: &str) -> Result<(), String> {
+    if text.chars().any(char::is_control) || text.contains("*/") {
+        return Err(format!(
+            "{what} {text:?}: control characters and `*/` cannot go into the generated comments"
+        ));
+    }
+    Ok(())
 }
 
 /// Reads and checks the result files: each must be a tuner result whose weight count
-/// matches its scenario's features, and no scenario may appear twice.
+/// matches its scenario's features, no scenario may appear twice, the car's results
+/// and other plants' are baked separately, and no two names may give the same constant.
 pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
     if paths.is_empty() {
         return Err("bake needs at least one result file".into());
@@ -34,6 +61,26 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
     let mut out: Vec<Baked> = Vec::new();
     for path in paths {
         let result = SearchResult::read(path).map_err(|e| e.to_string())?;
+        check_comment_text("the result file", &path.display().to_string())?;
+        if out.iter().any(|b| b.result.scenario == result.scenario) {
+            return Err(format!("scenario {} is given twice", result.scenario));
+        }
+        if let Some(first) = out.first() {
+            if first.result.is_car() != result.is_car() {
+                return Err(format!(
+                    "{}: a result of plant {}, but {} is of plant {}: bake the car's results \
+                     (mpc-core's Weights) and other plants' separately",
+                    path.display(),
+                    result.plant,
+                    first.path,
+                    first.result.plant
+                ));
+            }
+        }
+        if !result.is_car() {
+            out.push(load_plant(path, result)?);
+            continue;
+        }
         let scenario = Scenario::load(&result.settings.scenario).map_err(|e| {
             format!(
                 "{}: its scenario {:?} cannot be loaded: {e}",
@@ -67,16 +114,85 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
                 expected
             ));
         }
-        if out.iter().any(|b| b.result.scenario == result.scenario) {
-            return Err(format!("scenario {} is given twice", result.scenario));
-        }
         out.push(Baked {
             path: path.display().to_string(),
             result,
-            lanes: scenario.lanes,
+            lanes: Some(scenario.lanes),
         });
     }
+    if !out[0].result.is_car() {
+        generic_names(&out)?;
+    }
     Ok(out)
+}
+
+/// A result of a plant other than the car: everything comes from the result file.
+fn load_plant(path: &Path, result: SearchResult) -> Result<Baked, String> {
+    let best = result
+        .best
+        .as_ref()
+        .ok_or_else(|| format!("{}: no best candidate (no evaluations)", path.display()))?;
+    if best.weights.len() != result.feature_names.len() {
+        return Err(format!(
+            "{}: {} weights for {} features",
+            path.display(),
+            best.weights.len(),
+            result.feature_names.len()
+        ));
+    }
+    check_comment_text("scenario", &result.scenario)?;
+    check_comment_text("plant", &result.plant)?;
+    for f in &result.feature_names {
+        check_comment_text("feature", f)?;
+    }
+    Ok(Baked {
+        path: path.display().to_string(),
+        result,
+        lanes: None,
+    })
+}
+
+/// The constant names of other plants' results, each with what it names: refuses two
+/// names that give the same constant (in the Rust module or in the C header).
+fn generic_names(baked: &[Baked]) -> Result<(), String> {
+    fn claim(map: &mut BTreeMap<String, String>, name: String, what: String) -> Result<(), String> {
+        match map.get(&name) {
+            Some(other) => Err(format!(
+                "{other} and {what} both give the constant {name}: rename one"
+            )),
+            None => {
+                map.insert(name, what);
+                Ok(())
+            }
+        }
+    }
+    let mut rust: BTreeMap<String, String> = BTreeMap::new();
+    let mut c: BTreeMap<String, String> = BTreeMap::new();
+    for b in baked {
+        let r = &b.result;
+        let s = const_name(&r.scenario);
+        let scenario = format!("scenario `{}`", r.scenario);
+        claim(&mut rust, s.clone(), scenario.clone())?;
+        claim(
+            &mut rust,
+            format!("{s}_FEATURES"),
+            format!("the feature names of {scenario}"),
+        )?;
+        claim(&mut c, format!("OCD_{s}"), scenario.clone())?;
+        claim(
+            &mut c,
+            format!("OCD_{s}_LEN"),
+            format!("the length of {scenario}"),
+        )?;
+        for f in &r.feature_names {
+            claim(
+                &mut c,
+                format!("OCD_{s}_{}", const_name(f)),
+                format!("feature `{f}` of {scenario}"),
+            )?;
+        }
+    }
+    Ok(())
 }
 
 /// The weights as the controller uses them: `f32`, as the host casts them.
@@ -120,8 +236,142 @@ fn provenance_lines(b: &Baked) -> Vec<String> {
     lines
 }
 
-/// The generated Rust module.
+/// Whether `baked` are the car's results (baked into `mpc-core`'s `Weights`).
+fn all_car(baked: &[Baked]) -> bool {
+    baked.iter().all(|b| b.lanes.is_some())
+}
+
+/// The generated Rust module: the car's `mpc_core::tuned` for the car's results,
+/// otherwise the generic module (see the module docs).
 pub fn rust_module(baked: &[Baked], command: &str) -> String {
+    if all_car(baked) {
+        car_rust_module(baked, command)
+    } else {
+        plant_rust_module(baked, command)
+    }
+}
+
+/// The generated C header: the car's `ocd_weights.h` for the car's results, otherwise
+/// the generic header (see the module docs).
+pub fn c_header(baked: &[Baked], command: &str) -> String {
+    if all_car(baked) {
+        car_c_header(baked, command)
+    } else {
+        plant_c_header(baked, command)
+    }
+}
+
+/// The plants of `baked`, in order of appearance, each once.
+fn plants(baked: &[Baked]) -> Vec<&str> {
+    let mut out: Vec<&str> = Vec::new();
+    for b in baked {
+        if !out.contains(&b.result.plant.as_str()) {
+            out.push(&b.result.plant);
+        }
+    }
+    out
+}
+
+/// `Plant: `p`.` or `Plants: `p`, `q`.`
+fn plants_line(baked: &[Baked]) -> String {
+    let plants: Vec<String> = plants(baked).iter().map(|p| format!("`{p}`")).collect();
+    let label = if plants.len() == 1 { "Plant" } else { "Plants" };
+    format!("{label}: {}.", plants.join(", "))
+}
+
+/// `items` as a Rust array on one line, after `head` (`pub const X: [T; F] = `), with
+/// `#[rustfmt::skip]` before it if rustfmt would break it.
+fn rust_array_line(s: &mut String, head: &str, items: &[String]) {
+    let line = format!("{head}[{}];", items.join(", "));
+    if line.len() > RUSTFMT_WIDTH {
+        let _ = writeln!(s, "#[rustfmt::skip]");
+    }
+    let _ = writeln!(s, "{line}");
+}
+
+fn plant_rust_module(baked: &[Baked], command: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "// generated by `{command}`; do not edit.");
+    let _ = writeln!(
+        s,
+        "//! Tuned surrogate cost weights, baked from tuner results: one array per scenario, in\n\
+         //! feature order (cost weights, unit length), and its feature names. {}",
+        plants_line(baked)
+    );
+    for b in baked {
+        let name = const_name(&b.result.scenario);
+        let w = weights_f32(b);
+        let names = &b.result.feature_names;
+        let _ = writeln!(s);
+        for line in provenance_lines(b) {
+            let _ = writeln!(s, "/// {line}");
+        }
+        let _ = writeln!(s, "///");
+        let _ = writeln!(
+            s,
+            "/// Plant `{}`; feature order: {}.",
+            b.result.plant,
+            names.join(", ")
+        );
+        let values: Vec<String> = w.iter().map(|x| format!("{x:?}")).collect();
+        rust_array_line(
+            &mut s,
+            &format!("pub const {name}: [f32; {}] = ", w.len()),
+            &values,
+        );
+        let _ = writeln!(s);
+        let _ = writeln!(s, "/// The feature names of [`{name}`], in order.");
+        let quoted: Vec<String> = names.iter().map(|n| format!("{n:?}")).collect();
+        rust_array_line(
+            &mut s,
+            &format!("pub const {name}_FEATURES: [&str; {}] = ", names.len()),
+            &quoted,
+        );
+    }
+    s
+}
+
+fn plant_c_header(baked: &[Baked], command: &str) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "/* generated by `{command}`; do not edit. */");
+    let _ = writeln!(
+        s,
+        "/* Tuned surrogate cost weights, one array per scenario, in feature order (cost\n * \
+         weights, unit length), with the index of each feature. {} */\n#pragma once",
+        plants_line(baked)
+    );
+    for b in baked {
+        let name = const_name(&b.result.scenario);
+        let w = weights_f32(b);
+        let names = &b.result.feature_names;
+        let _ = writeln!(s);
+        let _ = writeln!(s, "/*");
+        for line in provenance_lines(b) {
+            let _ = writeln!(s, " * {line}");
+        }
+        let _ = writeln!(
+            s,
+            " * Plant `{}`; feature order: {}.",
+            b.result.plant,
+            names.join(", ")
+        );
+        let _ = writeln!(s, " */");
+        let _ = writeln!(s, "#define OCD_{name}_LEN {}", w.len());
+        for (i, f) in names.iter().enumerate() {
+            let _ = writeln!(s, "#define OCD_{name}_{} {i}", const_name(f));
+        }
+        let values: Vec<String> = w.iter().map(|x| c_float(*x)).collect();
+        let _ = writeln!(
+            s,
+            "static const float OCD_{name}[OCD_{name}_LEN] = {{{}}};",
+            values.join(", ")
+        );
+    }
+    s
+}
+
+/// The car's Rust module, `mpc_core::tuned`.
+fn car_rust_module(baked: &[Baked], command: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "// generated by `{command}`; do not edit.");
     s.push_str(
@@ -132,8 +382,9 @@ pub fn rust_module(baked: &[Baked], command: &str) -> String {
     );
     for b in baked {
         let w = weights_f32(b);
+        let lanes = b.lanes.unwrap_or_default();
         let names: Vec<&str> = (0..w.len())
-            .map(|i| mpc_core::feature_name(b.lanes, i))
+            .map(|i| mpc_core::feature_name(lanes, i))
             .collect();
         let _ = writeln!(s);
         for line in provenance_lines(b) {
@@ -141,17 +392,17 @@ pub fn rust_module(baked: &[Baked], command: &str) -> String {
         }
         let _ = writeln!(s, "///");
         let _ = writeln!(s, "/// Feature order: {}.", names.join(", "));
-        let lanes: Vec<String> = w[1..=b.lanes].iter().map(|x| format!("{x:?}")).collect();
+        let lane_weights: Vec<String> = w[1..=lanes].iter().map(|x| format!("{x:?}")).collect();
         let _ = writeln!(
             s,
             "pub const {}: Weights<{}> = Weights::new(\n    {:?},\n    [{}],\n    {:?},\n    {:?},\n    {:?},\n);",
             const_name(&b.result.scenario),
-            b.lanes,
+            lanes,
             w[0],
-            lanes.join(", "),
-            w[b.lanes + 1],
-            w[b.lanes + 2],
-            w[b.lanes + 3]
+            lane_weights.join(", "),
+            w[lanes + 1],
+            w[lanes + 2],
+            w[lanes + 3]
         );
     }
     s
@@ -162,15 +413,15 @@ fn c_float(x: f32) -> String {
     format!("{x:?}f")
 }
 
-/// The generated C header.
-pub fn c_header(baked: &[Baked], command: &str) -> String {
+/// The car's C header, `ocd_weights.h`.
+fn car_c_header(baked: &[Baked], command: &str) -> String {
     let mut s = String::new();
     let _ = writeln!(s, "/* generated by `{command}`; do not edit. */");
     s.push_str(
         "/* Tuned surrogate cost weights for the ocd-mpc controller, one array per scenario,\n * \
          in feature order (cost weights, unit length). */\n#pragma once\n",
     );
-    let mut lane_counts: Vec<usize> = baked.iter().map(|b| b.lanes).collect();
+    let mut lane_counts: Vec<usize> = baked.iter().filter_map(|b| b.lanes).collect();
     lane_counts.sort_unstable();
     lane_counts.dedup();
     for lanes in lane_counts {
@@ -194,8 +445,9 @@ pub fn c_header(baked: &[Baked], command: &str) -> String {
         for line in provenance_lines(b) {
             let _ = writeln!(s, " * {line}");
         }
+        let lanes = b.lanes.unwrap_or_default();
         let names: Vec<&str> = (0..w.len())
-            .map(|i| mpc_core::feature_name(b.lanes, i))
+            .map(|i| mpc_core::feature_name(lanes, i))
             .collect();
         let _ = writeln!(s, " * Feature order: {}.", names.join(", "));
         let _ = writeln!(s, " */");
@@ -217,15 +469,46 @@ pub fn generate(baked: &[Baked]) -> (String, String) {
     (rust_module(baked, &command), c_header(baked, &command))
 }
 
-/// Bakes `paths` into the Rust module and the C header, written to `rust` and `header`.
-pub fn bake(paths: &[PathBuf], rust: &Path, header: &Path) -> Result<Vec<Baked>, String> {
-    let baked = load(paths)?;
-    let (rust_text, header_text) = generate(&baked);
+/// Where to write the Rust module and the C header of `baked`: the paths given, or for
+/// the car's results the defaults [`RUST_OUT`] and [`HEADER_OUT`]; another plant's
+/// results need both paths.
+pub fn outputs(
+    baked: &[Baked],
+    rust: Option<&Path>,
+    header: Option<&Path>,
+) -> Result<(PathBuf, PathBuf), String> {
+    if all_car(baked) {
+        return Ok((
+            rust.unwrap_or(Path::new(RUST_OUT)).to_owned(),
+            header.unwrap_or(Path::new(HEADER_OUT)).to_owned(),
+        ));
+    }
+    match (rust, header) {
+        (Some(r), Some(h)) => Ok((r.to_owned(), h.to_owned())),
+        _ => Err(format!(
+            "results of plant {} need --rust <path> and --header <path> (the default paths \
+             {RUST_OUT} and {HEADER_OUT} are the car's)",
+            plants(baked).join(", ")
+        )),
+    }
+}
+
+/// Writes the Rust module and the C header of `baked` to `rust` and `header`
+/// (atomically, creating their folders).
+pub fn write(baked: &[Baked], rust: &Path, header: &Path) -> Result<(), String> {
+    let (rust_text, header_text) = generate(baked);
     for (path, text) in [(rust, rust_text), (header, header_text)] {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
         crate::search::write_atomically(path, &text).map_err(|e| e.to_string())?;
     }
+    Ok(())
+}
+
+/// Bakes `paths` into the Rust module and the C header, written to `rust` and `header`.
+pub fn bake(paths: &[PathBuf], rust: &Path, header: &Path) -> Result<Vec<Baked>, String> {
+    let baked = load(paths)?;
+    write(&baked, rust, header)?;
     Ok(baked)
 }

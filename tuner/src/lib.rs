@@ -1,11 +1,14 @@
 //! `tuner`: searches surrogate cost weights for mpc-core by CMA-ES and random search.
 //!
 //! [`search`] runs a search (fitness: the mean true cost of closed-loop rollouts over
-//! fixed start states), [`result`] is its result file, [`cmaes`] the optimizer, and
-//! [`bake`] turns results into Rust constants and a C header.
+//! fixed start states) on any plant's scenario (a [`host_sim::Task`], loaded through a
+//! [`host_sim::Registry`]), [`result`] is its result file, [`cmaes`] the optimizer,
+//! [`bake`] turns results into Rust constants and a C header, and [`cli`] is the
+//! `tuner` command line, for the car or for a crate's own plants.
 #![forbid(unsafe_code)]
 
 pub mod bake;
+pub mod cli;
 pub mod cmaes;
 pub mod report_plot;
 pub mod reproduce;

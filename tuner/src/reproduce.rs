@@ -185,9 +185,9 @@ pub const TEST_SEED: u64 = 0x7E57;
 /// The held-out test problem of a scenario.
 pub fn test_problem(scenario: &Scenario, n: usize, math: MathChoice) -> Problem {
     let starts = (0..n)
-        .map(|j| sample_start(scenario, start_seed(TEST_SEED, j)))
+        .map(|j| sample_start(scenario, start_seed(TEST_SEED, j)).to_vec())
         .collect();
-    Problem::on_starts(scenario.clone(), starts, vec![None; n], math)
+    Problem::on_starts(Arc::new(scenario.clone()), starts, vec![None; n], math)
 }
 
 /// The generalization study of every paper scenario.

@@ -1,8 +1,10 @@
 //! The result file of a search (JSON): what was searched, on which starts, every
 //! evaluation in order, the baseline and the best, and where it came from.
 //!
-//! Keys (an interface; the README lists them): `format`, `scenario`, `method`,
-//! `feature_names`, `settings`, `starts`, `baseline` (`weights`, `fitness`), `best`
+//! Keys (an interface; the README lists them): `format`, `scenario`, `plant` (written
+//! only for plants other than the paper's car: a file without it is the car's),
+//! `method`, `feature_names`, `settings`, `starts` (each a state in the plant's state
+//! order: `[px, py, v, h]` for the car), `baseline` (`weights`, `fitness`), `best`
 //! (`weights`, `fitness`), `evaluations` (each `weights`, `fitness`), `provenance`
 //! (`crate_version`, `git_commit`, `seed`). Weights are cost weights normalized to unit
 //! length, in feature order.
@@ -14,6 +16,17 @@ use std::path::Path;
 
 /// The value of the `format` key.
 pub const FORMAT: &str = "ocd-mpc tuner result v1";
+
+/// The plant of the paper's scenarios, and of every result file without a `plant` key.
+pub const CAR: &str = "car";
+
+fn car() -> String {
+    CAR.to_owned()
+}
+
+fn is_car(plant: &str) -> bool {
+    plant == CAR
+}
 
 /// The true weights and their fitness.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -76,14 +89,18 @@ pub struct SearchResult {
     pub format: String,
     /// The scenario's name.
     pub scenario: String,
+    /// The plant's name ([`CAR`] when the file has no `plant` key; written only for
+    /// other plants).
+    #[serde(default = "car", skip_serializing_if = "is_car")]
+    pub plant: String,
     /// The method.
     pub method: Method,
     /// The feature names, in the order of every weight vector.
     pub feature_names: Vec<String>,
     /// The search's settings.
     pub settings: Settings,
-    /// The start states every candidate was evaluated on.
-    pub starts: Vec<[f32; 4]>,
+    /// The start states every candidate was evaluated on, in the plant's state order.
+    pub starts: Vec<Vec<f32>>,
     /// The true weights' fitness.
     pub baseline: Baseline,
     /// The best candidate (absent only before the first evaluation).
@@ -118,6 +135,11 @@ impl fmt::Display for FileError {
 impl std::error::Error for FileError {}
 
 impl SearchResult {
+    /// Whether this is a result of the paper's car.
+    pub fn is_car(&self) -> bool {
+        is_car(&self.plant)
+    }
+
     /// The reduction of the best fitness against the baseline, in per cent.
     pub fn reduction_percent(&self) -> Option<f64> {
         let b = self.best.as_ref()?;
@@ -188,8 +210,21 @@ impl SearchResult {
             }
             Ok(())
         };
-        if n < 5 {
+        if self.is_car() && n < 5 {
             return bad("feature_names", "fewer than 5 features");
+        }
+        if n == 0 {
+            return bad("feature_names", "no features");
+        }
+        if let Some(i) = (1..n).find(|&i| self.feature_names[..i].contains(&self.feature_names[i]))
+        {
+            return Err((
+                "feature_names".into(),
+                format!("{:?} appears twice", self.feature_names[i]),
+            ));
+        }
+        if self.plant.is_empty() {
+            return bad("plant", "empty");
         }
         self.settings
             .validate()
@@ -235,6 +270,25 @@ impl SearchResult {
         }
         if self.starts.iter().flatten().any(|x| !x.is_finite()) {
             return bad("starts", "not finite");
+        }
+        // Every start has the plant's state dimension: 4 for the car, else the first's.
+        let dim = if self.is_car() {
+            4
+        } else {
+            self.starts.first().map_or(1, Vec::len)
+        };
+        if let Some(i) = self
+            .starts
+            .iter()
+            .position(|x| x.len() != dim || x.is_empty())
+        {
+            return Err((
+                format!("starts[{i}]"),
+                format!(
+                    "{} entries, expected {dim} (the plant's state)",
+                    self.starts[i].len()
+                ),
+            ));
         }
         if self.scenario.is_empty() {
             return bad("scenario", "empty");

@@ -2,6 +2,10 @@
 //! closed-loop rollouts over a fixed set of start states; CMA-ES or random search
 //! proposes candidates until the evaluation budget is spent.
 //!
+//! A search works on any plant: its scenario is a [`Task`] loaded through a
+//! [`Registry`] (the paper's car by default, [`Registry::car`]), and a start state is a
+//! `Vec<f32>` in the plant's state order.
+//!
 //! A search is a pure function of its [`Settings`]: the start states, the wind, every
 //! candidate and so every fitness follow from the seed, the evaluation of a generation is
 //! spread over threads (rayon) but summed in a fixed order, so the result is the same
@@ -19,14 +23,15 @@ use crate::cmaes::{self, Cmaes};
 use crate::result::{self, Baseline, Best, Evaluation, Provenance, SearchResult};
 use host_sim::rng::Rng;
 use host_sim::scenario::Scenario;
-use host_sim::world::{run, sample_start, wind_sequence, MathChoice, Run};
+use host_sim::task::{Registry, Task, TaskRun};
+use host_sim::world::{run, wind_sequence, MathChoice, Run};
 use mpc_core::TerminalCost;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::sync::OnceLock;
+use std::sync::{Arc, OnceLock};
 
 /// The search method.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
@@ -58,17 +63,19 @@ pub struct Settings {
     pub method: Method,
     /// Candidate evaluations (the paper: 85).
     pub budget: usize,
-    /// Start states per fitness evaluation (`n`; the paper's single-start runs: 1).
+    /// Start states per fitness evaluation (`n`; the paper's single-start runs: 1; the
+    /// command line's default is the scenario file's, [`Settings::for_task`]).
     pub inits: usize,
     /// Use the scenario's nominal start (only with `inits = 1`) instead of sampling.
     pub nominal_start: bool,
     /// The seed of the start states, the wind and the candidates.
     pub seed: u64,
-    /// Blow the scenario's wind (scenario 4).
+    /// Blow the scenario's wind (scenario 4; only for tasks that have wind).
     pub wind: bool,
     /// The controller's math during evaluation (tune for what ships).
     pub math: MathChoice,
-    /// CMA-ES's initial step size (the paper: 0.05).
+    /// CMA-ES's initial step size (the paper: 0.05; the command line's default is the
+    /// scenario file's, [`Settings::for_task`]).
     pub sigma0: f64,
     /// IPOP restarts (population doubling) for CMA-ES.
     pub ipop: bool,
@@ -89,6 +96,18 @@ impl Settings {
             math: MathChoice::Libm,
             sigma0: 0.05,
             ipop: false,
+        }
+    }
+
+    /// The paper's settings for `scenario` (a built-in name or a file, as given), loaded
+    /// as `task`, with the scenario file's search defaults ([`Task::search_defaults`]:
+    /// the number of starts and `sigma0`; the paper's 1 and 0.05 for the car).
+    pub fn for_task(scenario: &str, task: &dyn Task) -> Self {
+        let defaults = task.search_defaults();
+        Self {
+            inits: defaults.inits,
+            sigma0: defaults.sigma0,
+            ..Self::paper(scenario)
         }
     }
 
@@ -153,28 +172,29 @@ impl fmt::Display for Error {
 
 impl std::error::Error for Error {}
 
-/// The fixed ingredients of a fitness evaluation: the scenario, the starts and their
+/// The fixed ingredients of a fitness evaluation: the task, the starts and their
 /// wind.
 #[derive(Clone)]
 pub struct Problem {
-    /// The scenario.
-    pub scenario: Scenario,
-    /// The start states.
-    pub starts: Vec<[f32; 4]>,
-    /// The wind of each start (empty vectors without wind).
-    pub winds: Vec<Option<Vec<f32>>>,
+    /// The scenario, of any plant.
+    pub task: Arc<dyn Task>,
+    /// The start states, in the plant's state order.
+    pub starts: Vec<Vec<f32>>,
+    /// The wind seed of each start ([`TaskRun::wind_seed`]; `None` without wind).
+    pub wind_seeds: Vec<Option<u64>>,
     /// The controller's math.
     pub math: MathChoice,
-    /// A terminal cost for the planner, shared by every rollout.
-    pub terminal: Option<std::sync::Arc<dyn TerminalCost<f32> + Send + Sync>>,
+    /// A terminal cost for the planner, shared by every rollout: the car's scenarios
+    /// only (a rollout of another plant with one is an error).
+    pub terminal: Option<Arc<dyn TerminalCost<f32> + Send + Sync>>,
 }
 
 impl fmt::Debug for Problem {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.debug_struct("Problem")
-            .field("scenario", &self.scenario.name)
+            .field("task", &self.task)
             .field("starts", &self.starts)
-            .field("wind", &self.winds.iter().any(Option::is_some))
+            .field("wind", &self.wind_seeds.iter().any(Option::is_some))
             .field("math", &self.math)
             .field("terminal", &self.terminal.is_some())
             .finish()
@@ -191,60 +211,120 @@ pub fn start_seed(seed: u64, j: usize) -> u64 {
 }
 
 impl Problem {
-    /// The problem of `settings`: its scenario, starts and wind.
+    /// The problem of `settings` on the paper's car scenarios ([`Registry::car`]): its
+    /// scenario, starts and wind.
     pub fn new(settings: &Settings) -> Result<Self, Error> {
-        let scenario = Scenario::load(&settings.scenario).map_err(Error::Scenario)?;
-        Ok(Self::with_scenario(scenario, settings))
+        Self::with_registry(&Registry::car(), settings)
     }
 
-    /// The problem of `settings` on an already loaded scenario.
+    /// The problem of `settings`, its scenario loaded through `registry` (a built-in of
+    /// one of its plants, or a scenario file of one).
+    pub fn with_registry(registry: &Registry, settings: &Settings) -> Result<Self, Error> {
+        let task = registry.load(&settings.scenario).map_err(Error::Scenario)?;
+        Self::with_task(task, settings)
+    }
+
+    /// The problem of `settings` on an already loaded task. Wind on a task without it is
+    /// an error.
+    pub fn with_task(task: Arc<dyn Task>, settings: &Settings) -> Result<Self, Error> {
+        if settings.wind && !task.has_wind() {
+            return Err(Error::Settings(format!(
+                "--wind: scenario {} (plant {}) has no wind",
+                task.name(),
+                task.plant()
+            )));
+        }
+        Ok(Self::build(task, settings))
+    }
+
+    /// The problem of `settings` on an already loaded car scenario.
     pub fn with_scenario(scenario: Scenario, settings: &Settings) -> Self {
+        Self::build(Arc::new(scenario), settings)
+    }
+
+    /// The starts and wind seeds of `settings` (today's wind: the start's seed).
+    fn build(task: Arc<dyn Task>, settings: &Settings) -> Self {
         let seeds: Vec<u64> = (0..settings.inits)
             .map(|j| start_seed(settings.seed, j))
             .collect();
         let starts = if settings.nominal_start {
-            vec![scenario.robot.start.nominal()]
+            vec![task.nominal_start()]
         } else {
-            seeds.iter().map(|s| sample_start(&scenario, *s)).collect()
+            seeds.iter().map(|s| task.sample_start(*s)).collect()
         };
-        let winds = seeds
-            .iter()
-            .map(|s| settings.wind.then(|| wind_sequence(&scenario, *s)))
-            .collect();
+        let wind_seeds = seeds.iter().map(|s| settings.wind.then_some(*s)).collect();
         Self {
-            scenario,
+            task,
             starts,
-            winds,
+            wind_seeds,
             math: settings.math,
             terminal: None,
         }
     }
 
-    /// The problem on explicitly given starts (and their wind).
+    /// The problem on explicitly given starts (and their wind seeds; `None` for none).
     pub fn on_starts(
-        scenario: Scenario,
-        starts: Vec<[f32; 4]>,
-        winds: Vec<Option<Vec<f32>>>,
+        task: Arc<dyn Task>,
+        starts: Vec<Vec<f32>>,
+        wind_seeds: Vec<Option<u64>>,
         math: MathChoice,
     ) -> Self {
         Self {
-            scenario,
+            task,
             starts,
-            winds,
+            wind_seeds,
             math,
             terminal: None,
         }
     }
 
+    /// The number of features (and so of weights) of the task.
+    pub fn num_features(&self) -> usize {
+        self.task.feature_names().len()
+    }
+
     /// The true cost of one rollout of `weights` from start `j`.
     pub fn rollout_cost(&self, weights: &[f64], j: usize) -> Result<f64, Error> {
-        let mut r = Run::new(&self.scenario, weights, self.starts[j]);
+        let start = self.starts.get(j).ok_or_else(|| {
+            Error::Settings(format!(
+                "no start {j} (the problem has {})",
+                self.starts.len()
+            ))
+        })?;
+        let wind_seed = self.wind_seeds.get(j).copied().flatten();
+        if let Some(terminal) = &self.terminal {
+            return self.car_rollout_cost(weights, start, wind_seed, terminal.as_ref());
+        }
+        let mut r = TaskRun::new(weights, start);
         r.math = self.math;
-        r.wind = self.winds.get(j).and_then(|w| w.as_deref());
-        r.terminal = self
-            .terminal
-            .as_deref()
-            .map(|t| t as &(dyn TerminalCost<f32> + Sync));
+        r.wind_seed = wind_seed;
+        Ok(self.task.rollout(&r).map_err(Error::Run)?.true_cost)
+    }
+
+    /// A rollout with a terminal cost: the car's own path ([`host_sim::world::run`]),
+    /// an error for other plants.
+    fn car_rollout_cost(
+        &self,
+        weights: &[f64],
+        start: &[f32],
+        wind_seed: Option<u64>,
+        terminal: &(dyn TerminalCost<f32> + Send + Sync),
+    ) -> Result<f64, Error> {
+        let scenario = self.task.car().ok_or_else(|| {
+            Error::Settings(format!(
+                "a terminal cost is for the car's scenarios only; scenario {} is of plant {}",
+                self.task.name(),
+                self.task.plant()
+            ))
+        })?;
+        let start: [f32; 4] = start.try_into().map_err(|_| {
+            Error::Settings(format!("a car start has 4 entries, got {}", start.len()))
+        })?;
+        let wind = wind_seed.map(|s| wind_sequence(scenario, s));
+        let mut r = Run::new(scenario, weights, start);
+        r.math = self.math;
+        r.wind = wind.as_deref();
+        r.terminal = Some(terminal as &(dyn TerminalCost<f32> + Sync));
         Ok(run(&r).map_err(Error::Run)?.true_cost)
     }
 
@@ -319,6 +399,28 @@ fn verified_payload(text: &str) -> Result<&str, String> {
         return Err("damaged: the checksum does not match (truncated or corrupted); delete it to start over".into());
     }
     Ok(json)
+}
+
+/// Reads, verifies and parses the checkpoint at `path` of a search with `settings`.
+fn read_checkpoint(settings: &Settings, path: &Path) -> Result<Checkpoint, Error> {
+    let text = std::fs::read_to_string(path).map_err(|e| Error::Io(path.to_owned(), e))?;
+    let json = verified_payload(&text).map_err(|m| Error::Checkpoint(path.to_owned(), m))?;
+    let cp: Checkpoint = serde_json::from_str(json).map_err(|e| {
+        Error::Checkpoint(path.to_owned(), format!("damaged or not a checkpoint: {e}"))
+    })?;
+    if cp.format != CHECKPOINT_FORMAT {
+        return Err(Error::Checkpoint(
+            path.to_owned(),
+            format!("unknown format {:?}", cp.format),
+        ));
+    }
+    if &cp.result.settings != settings {
+        return Err(Error::Checkpoint(
+            path.to_owned(),
+            "it belongs to a search with other settings (scenario, method, budget, inits, seed, wind, math, sigma0 or ipop differ)".into(),
+        ));
+    }
+    Ok(cp)
 }
 
 /// The checkpoint file of a result file: `<out>.checkpoint`.
@@ -404,18 +506,23 @@ pub struct Search {
 }
 
 impl Search {
-    /// A new search: loads the scenario, samples the starts and evaluates the baseline
-    /// (the true weights).
+    /// A new search of the paper's car ([`Registry::car`]): loads the scenario, samples
+    /// the starts and evaluates the baseline (the true weights).
     pub fn new(settings: Settings) -> Result<Self, Error> {
+        Self::with_registry(&Registry::car(), settings)
+    }
+
+    /// A new search of a scenario loaded through `registry` (any of its plants).
+    pub fn with_registry(registry: &Registry, settings: Settings) -> Result<Self, Error> {
         settings.validate()?;
-        let problem = Problem::new(&settings)?;
+        let problem = Problem::with_registry(registry, &settings)?;
         Self::with_problem(settings, problem)
     }
 
     /// A new search on a prepared problem (for experiments that share starts).
     pub fn with_problem(settings: Settings, problem: Problem) -> Result<Self, Error> {
         settings.validate()?;
-        let true_w = normalize(&problem.scenario.true_weights);
+        let true_w = normalize(&problem.task.true_weights());
         let baseline = problem.fitness(std::slice::from_ref(&true_w))?[0];
         let optimizer = match settings.method {
             Method::Cmaes => {
@@ -432,11 +539,10 @@ impl Search {
         };
         let result = SearchResult {
             format: result::FORMAT.to_owned(),
-            scenario: problem.scenario.name.clone(),
+            scenario: problem.task.name().to_owned(),
+            plant: problem.task.plant().to_owned(),
             method: settings.method,
-            feature_names: (0..problem.scenario.num_features())
-                .map(|i| mpc_core::feature_name(problem.scenario.lanes, i).to_owned())
-                .collect(),
+            feature_names: problem.task.feature_names(),
             starts: problem.starts.clone(),
             baseline: Baseline {
                 weights: true_w,
@@ -454,32 +560,56 @@ impl Search {
         })
     }
 
-    /// Resumes from the checkpoint at `path`, which must belong to a search with exactly
-    /// `settings`.
+    /// Resumes a search of the paper's car from the checkpoint at `path`, which must
+    /// belong to a search with exactly `settings`.
     pub fn resume(settings: Settings, path: &Path) -> Result<Self, Error> {
+        Self::resume_with_registry(&Registry::car(), settings, path)
+    }
+
+    /// Resumes from the checkpoint at `path` a search whose scenario is loaded through
+    /// `registry`.
+    pub fn resume_with_registry(
+        registry: &Registry,
+        settings: Settings,
+        path: &Path,
+    ) -> Result<Self, Error> {
         settings.validate()?;
-        let text = std::fs::read_to_string(path).map_err(|e| Error::Io(path.to_owned(), e))?;
-        let json = verified_payload(&text).map_err(|m| Error::Checkpoint(path.to_owned(), m))?;
-        let cp: Checkpoint = serde_json::from_str(json).map_err(|e| {
-            Error::Checkpoint(path.to_owned(), format!("damaged or not a checkpoint: {e}"))
-        })?;
-        if cp.format != CHECKPOINT_FORMAT {
-            return Err(Error::Checkpoint(
-                path.to_owned(),
-                format!("unknown format {:?}", cp.format),
-            ));
-        }
-        if cp.result.settings != settings {
-            return Err(Error::Checkpoint(
-                path.to_owned(),
-                "it belongs to a search with other settings (scenario, method, budget, inits, seed, wind, math, sigma0 or ipop differ)".into(),
-            ));
-        }
-        let problem = Problem::new(&settings)?;
+        let cp = read_checkpoint(&settings, path)?;
+        let problem = Problem::with_registry(registry, &settings)?;
+        Self::resume_checkpoint(problem, cp, path)
+    }
+
+    /// Resumes from the checkpoint at `path` a search of `settings` on a prepared
+    /// problem (which must be the problem of `settings`).
+    pub fn resume_with_problem(
+        settings: Settings,
+        problem: Problem,
+        path: &Path,
+    ) -> Result<Self, Error> {
+        settings.validate()?;
+        let cp = read_checkpoint(&settings, path)?;
+        Self::resume_checkpoint(problem, cp, path)
+    }
+
+    fn resume_checkpoint(problem: Problem, cp: Checkpoint, path: &Path) -> Result<Self, Error> {
         if problem.starts != cp.result.starts {
             return Err(Error::Checkpoint(
                 path.to_owned(),
                 "its start states differ from this build's".into(),
+            ));
+        }
+        if cp.result.plant != problem.task.plant()
+            || cp.result.feature_names != problem.task.feature_names()
+        {
+            return Err(Error::Checkpoint(
+                path.to_owned(),
+                format!(
+                    "it belongs to plant {} with features {:?}, but the scenario is of plant {} with features {:?}",
+                    cp.result.plant,
+                    cp.result.feature_names,
+                    problem.task.plant(),
+                    problem.task.feature_names()
+                ),
             ));
         }
         let search = Self {
@@ -496,7 +626,7 @@ impl Search {
     /// The checks a resumed checkpoint must pass beyond parsing.
     fn check_consistency(&self) -> Result<(), String> {
         let r = &self.result;
-        let n = self.problem.scenario.num_features();
+        let n = self.problem.num_features();
         if r.evaluations.len() > r.settings.budget {
             return Err("more evaluations than the budget".into());
         }
@@ -540,9 +670,7 @@ impl Search {
     fn popsize(&self) -> usize {
         match &self.optimizer {
             Optimizer::Cmaes { es } => es.popsize(),
-            Optimizer::Random { .. } => {
-                cmaes::default_popsize(self.problem.scenario.num_features())
-            }
+            Optimizer::Random { .. } => cmaes::default_popsize(self.problem.num_features()),
         }
     }
 
@@ -552,7 +680,7 @@ impl Search {
     /// optimizer, and [`Search::resume`] accepts exactly that state.
     pub fn generation(&mut self) -> Result<(), Error> {
         let left = self.result.settings.budget - self.result.evaluations.len();
-        let n = self.problem.scenario.num_features();
+        let n = self.problem.num_features();
         let raw: Vec<Vec<f64>> = match &mut self.optimizer {
             Optimizer::Cmaes { es } => es.ask(),
             Optimizer::Random { words, spare } => {
@@ -644,7 +772,16 @@ impl Search {
     }
 }
 
-/// Runs a whole search in memory (no checkpoint, no progress).
+/// Runs a whole search of the paper's car in memory (no checkpoint, no progress).
 pub fn search(settings: Settings) -> Result<SearchResult, Error> {
     Search::new(settings)?.run(None, &mut Quiet)
+}
+
+/// Runs a whole search in memory (no checkpoint, no progress) of a scenario loaded
+/// through `registry`.
+pub fn search_with_registry(
+    registry: &Registry,
+    settings: Settings,
+) -> Result<SearchResult, Error> {
+    Search::with_registry(registry, settings)?.run(None, &mut Quiet)
 }

@@ -1,0 +1,325 @@
+//! The `tuner` command line, for the paper's car or for any plant.
+//!
+//! The `tuner` binary is `tuner::cli::main(Registry::car())`. A crate of your own gets
+//! the same commands for its plant with a main of a few lines:
+//!
+//! ```no_run
+//! use std::process::ExitCode;
+//!
+//! fn main() -> ExitCode {
+//!     // With a plant of your own (`MyPlant: host_sim::PlantSpec`) and its scenario file:
+//!     // let registry = host_sim::Registry::car()
+//!     //     .with::<MyPlant>(&[("my-scenario", include_str!("my.toml"))]);
+//!     let registry = host_sim::Registry::car();
+//!     tuner::cli::main(registry)
+//! }
+//! ```
+//!
+//! - `search`: any scenario the registry knows (a built-in name, or a scenario file of
+//!   one of its plants); `--inits` and `--sigma0` default to the scenario file's search
+//!   defaults (the paper's 1 and 0.05 for the car); `--wind` needs a task with wind.
+//! - `bake`: result files of the car (into `mpc-core` and `include/` by default) or of
+//!   any other plant (`--rust <path> --header <path>` required); see [`crate::bake`].
+//! - `reproduce`: the paper's results, always on the car.
+
+use crate::result::SearchResult;
+use crate::search::{
+    checkpoint_path, kill_point, write_atomically, Method, Problem, Progress, Search, Settings,
+};
+use clap::{Parser, Subcommand};
+use host_sim::task::Registry;
+use host_sim::world::MathChoice;
+use std::ffi::OsString;
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+#[derive(Parser, Debug)]
+#[command(
+    name = "tuner",
+    version,
+    about = "Optimal cost design for MPC: search surrogate weights"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Search surrogate weights for a scenario and write the result file.
+    Search(SearchArgs),
+    /// Regenerate the paper's results (tables and plots) into a folder (the car).
+    Reproduce {
+        /// The folder to write.
+        #[arg(long, default_value = "report")]
+        out: PathBuf,
+        /// A small run (for CI): fewer trials, replicates and evaluations.
+        #[arg(long)]
+        quick: bool,
+    },
+    /// Bake result files into Rust constants and a C header (the car's: into mpc-core
+    /// and include/ by default).
+    Bake {
+        /// Tuner result files, one per scenario (all of the car, or none).
+        #[arg(required = true)]
+        results: Vec<PathBuf>,
+        /// The Rust module to write [default for the car's results:
+        /// mpc-core/src/tuned.rs; required for other plants'].
+        #[arg(long)]
+        rust: Option<PathBuf>,
+        /// The C header to write [default for the car's results: include/ocd_weights.h;
+        /// required for other plants'].
+        #[arg(long)]
+        header: Option<PathBuf>,
+    },
+}
+
+#[derive(Parser, Debug)]
+struct SearchArgs {
+    /// A built-in scenario (the car's: finite-horizon, local-opt, replanning) or a TOML
+    /// file.
+    #[arg(long)]
+    scenario: String,
+    /// cmaes (the paper's method) or random (the baseline).
+    #[arg(long, default_value = "cmaes")]
+    method: String,
+    /// Candidate evaluations.
+    #[arg(long, default_value_t = 85)]
+    budget: usize,
+    /// Start states per fitness evaluation, sampled from the scenario [default: the
+    /// scenario file's, else 1].
+    #[arg(long)]
+    inits: Option<usize>,
+    /// Use the scenario's nominal start instead of a sampled one (with --inits 1).
+    #[arg(long)]
+    nominal_start: bool,
+    /// Seed of the starts, the wind and the candidates.
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// Blow the scenario's wind (scenario 4; the car's scenarios).
+    #[arg(long)]
+    wind: bool,
+    /// The controller's math during evaluation: libm, mixed, fast or f64 (tune for the
+    /// arithmetic that ships).
+    #[arg(long, default_value = "libm")]
+    math: String,
+    /// CMA-ES's initial step size [default: the scenario file's, else 0.05].
+    #[arg(long)]
+    sigma0: Option<f64>,
+    /// IPOP restarts (population doubling) for CMA-ES.
+    #[arg(long)]
+    ipop: bool,
+    /// The result file to write (JSON). Its checkpoint is `<out>.checkpoint`.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the interrupted search whose checkpoint is `<out>.checkpoint`.
+    #[arg(long)]
+    resume: bool,
+    /// Discard an existing checkpoint `<out>.checkpoint` and start afresh (the new
+    /// search's first checkpoint replaces it). Without --resume or --force, an existing
+    /// checkpoint is an error, so that an interrupted search is never lost by accident.
+    #[arg(long, conflicts_with = "resume")]
+    force: bool,
+    /// No progress bar.
+    #[arg(long)]
+    quiet: bool,
+}
+
+/// The `tuner` command line over the plants of `registry`, on the process's arguments
+/// (see [`run`]).
+pub fn main(registry: Registry) -> ExitCode {
+    run(&registry, std::env::args_os())
+}
+
+/// The `tuner` command line over the plants of `registry` on `args` (the first is the
+/// program's name): runs the command, prints an error as `tuner: <message>` and returns
+/// the exit code: 0, 1 for a failure, 2 for a usage error (printed by clap; `--help`
+/// and `--version` print and return 0).
+pub fn run<I, T>(registry: &Registry, args: I) -> ExitCode
+where
+    I: IntoIterator<Item = T>,
+    T: Into<OsString> + Clone,
+{
+    let cli = match Cli::try_parse_from(args) {
+        Ok(cli) => cli,
+        Err(e) => {
+            let _ = e.print();
+            return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
+        }
+    };
+    match execute(registry, cli) {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("tuner: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
+    match cli.command {
+        Command::Search(args) => search(registry, args),
+        Command::Reproduce { out, quick } => {
+            let plan = if quick {
+                crate::reproduce::Plan::quick()
+            } else {
+                crate::reproduce::Plan::full()
+            };
+            let report = crate::reproduce::run_all(plan, quick)?;
+            let files = crate::reproduce::write(&report, &out)?;
+            print!("{}", crate::reproduce::markdown(&report));
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
+        Command::Bake {
+            results,
+            rust,
+            header,
+        } => {
+            let baked = crate::bake::load(&results)?;
+            let (rust, header) = crate::bake::outputs(&baked, rust.as_deref(), header.as_deref())?;
+            crate::bake::write(&baked, &rust, &header)?;
+            for b in &baked {
+                println!(
+                    "{}: {} from {}",
+                    b.result.scenario,
+                    trace_format::const_name(&b.result.scenario),
+                    b.path
+                );
+            }
+            println!("wrote {} and {}", rust.display(), header.display());
+            Ok(())
+        }
+    }
+}
+
+/// A progress bar on standard error with the best fitness so far.
+struct Bar(indicatif::ProgressBar);
+
+impl Progress for Bar {
+    fn update(&mut self, done: usize, budget: usize, best: f64) {
+        self.0.set_length(budget as u64);
+        self.0.set_position(done as u64);
+        if best.is_finite() {
+            self.0.set_message(format!("best fitness {best:.6}"));
+        }
+    }
+}
+
+/// The settings of `args` and the problem they describe (the scenario loaded once,
+/// for its search defaults and for the search).
+fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem), String> {
+    let method = match args.method.as_str() {
+        "cmaes" => Method::Cmaes,
+        "random" => Method::Random,
+        m => return Err(format!("--method {m:?}: expected cmaes or random")),
+    };
+    let math = MathChoice::from_name(&args.math)
+        .ok_or_else(|| format!("--math {:?}: expected libm, mixed, fast or f64", args.math))?;
+    let task = registry
+        .load(&args.scenario)
+        .map_err(|e| format!("scenario: {e}"))?;
+    let defaults = Settings::for_task(&args.scenario, task.as_ref());
+    let s = Settings {
+        scenario: args.scenario.clone(),
+        method,
+        budget: args.budget,
+        inits: args.inits.unwrap_or(defaults.inits),
+        nominal_start: args.nominal_start,
+        seed: args.seed,
+        wind: args.wind,
+        math,
+        sigma0: args.sigma0.unwrap_or(defaults.sigma0),
+        ipop: args.ipop,
+    };
+    s.validate().map_err(|e| e.to_string())?;
+    let problem = Problem::with_task(task, &s).map_err(|e| e.to_string())?;
+    Ok((s, problem))
+}
+
+fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
+    let (settings, problem) = settings(registry, &args)?;
+    let checkpoint = checkpoint_path(&args.out);
+    let search = if args.resume {
+        if !checkpoint.exists() {
+            return Err(format!(
+                "--resume: no checkpoint {} (nothing to resume)",
+                checkpoint.display()
+            ));
+        }
+        let s = Search::resume_with_problem(settings, problem, &checkpoint)
+            .map_err(|e| e.to_string())?;
+        eprintln!(
+            "resuming {} after {} evaluations",
+            checkpoint.display(),
+            s.result().evaluations.len()
+        );
+        s
+    } else {
+        // `symlink_metadata`, not `exists`: anything at the path (even a dangling link or
+        // a directory) is refused rather than replaced.
+        if !args.force && checkpoint.symlink_metadata().is_ok() {
+            return Err(format!(
+                "checkpoint {} exists (an interrupted search; not overwritten): pass --resume \
+                 to continue it, or --force to discard it and start afresh",
+                checkpoint.display()
+            ));
+        }
+        Search::with_problem(settings, problem).map_err(|e| e.to_string())?
+    };
+    let bar = if args.quiet {
+        indicatif::ProgressBar::hidden()
+    } else {
+        let b = indicatif::ProgressBar::new(search.result().settings.budget as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    };
+    let mut progress = Bar(bar);
+    let result = search
+        .run(Some(&checkpoint), &mut progress)
+        .map_err(|e| e.to_string())?;
+    progress.0.finish_and_clear();
+    write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
+    kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
+    let _ = std::fs::remove_file(&checkpoint);
+    print_summary(&result, &args.out);
+    Ok(())
+}
+
+fn print_summary(r: &SearchResult, out: &Path) {
+    println!(
+        "scenario {}{}: {} with {} evaluations on {} start(s), seed {}{}",
+        r.scenario,
+        if r.is_car() {
+            String::new()
+        } else {
+            format!(" (plant {})", r.plant)
+        },
+        r.method.name(),
+        r.evaluations.len(),
+        r.starts.len(),
+        r.settings.seed,
+        if r.settings.wind { ", wind" } else { "" }
+    );
+    println!("true weights' fitness: {:.6}", r.baseline.fitness);
+    if let Some(b) = &r.best {
+        println!("best fitness found:    {:.6}", b.fitness);
+        if let Some(p) = r.reduction_percent() {
+            println!("reduction:             {p:.1} %");
+        }
+        let w: Vec<String> = r
+            .feature_names
+            .iter()
+            .zip(&b.weights)
+            .map(|(n, w)| format!("{n} {w:.4}"))
+            .collect();
+        println!("best weights:          {}", w.join(", "));
+    }
+    println!("wrote {}", out.display());
+}
