@@ -12,6 +12,9 @@
 //! | `ocd_l3n1_` | 3 | 1 | 7 | 1 and 2 |
 //! | `ocd_l2n2_` | 2 | 2 (hypotheses) | 6 | 3 |
 //!
+//! For any other plant, [`plant_api!`] generates the same kind of interface from the
+//! crate that defines the plant (see [Your own plant](#your-own-plant)).
+//!
 //! # Memory
 //!
 //! The caller owns the planner's memory; nothing is allocated. `ocd_l3n1_size()` and
@@ -46,6 +49,35 @@
 //! the crate is `no_std` and brings a halting panic handler (the code has no panicking
 //! path; the handler only has to exist), for bare-metal targets, which abort on panic:
 //! `cargo build -p mpc-ffi --no-default-features --target thumbv7em-none-eabihf`.
+//!
+//! # Your own plant
+//!
+//! The functions above spell out the car. A planner of any other plant, an
+//! [`mpc_core::Mpc`] in `f32` whose cost needs no per-step context (`Context<'a> = ()`;
+//! a plant written as `Dynamics` + `AutoCost` qualifies), gets a C interface from
+//! [`plant_api!`], invoked in the user's own `staticlib` crate:
+//!
+//! ```text
+//! mpc_ffi::plant_api! {
+//!     /// The point mass for C.
+//!     pub mod ocd_mass {
+//!         planner: Mpc<Auto<Mass, 2, 1>, AutoFeatures<Reach, 2>, 10, Libm>,
+//!         plant: Auto(Mass { dt: 0.1 }),
+//!         cost: AutoFeatures(Reach),
+//!         config: config(),
+//!         features: ["distance", "effort"],
+//!         storage_words: 80,
+//!     }
+//! }
+//! ```
+//!
+//! exports `ocd_mass_storage_size`, `_storage_align`, `_init(storage, len)`,
+//! `_step(planner, state, state_len, weights, weights_len, t, control_out, control_len)`
+//! with flat `float` arrays, `_state_len`, `_control_len`, `_feature_count` and
+//! `_feature_name(i)`, with the checks and status codes described above, and writes
+//! their C header (`ocd_mass::HEADER`). The generic code behind them is in [`plant`];
+//! `examples/mass_ffi` is such a crate, and `tests/plant_c_program.rs` links a C program
+//! against it.
 //!
 //! # Examples
 //!
@@ -86,6 +118,8 @@
 
 #[cfg(all(feature = "std", not(test)))]
 extern crate std;
+
+pub mod plant;
 
 use core::ffi::{c_char, c_void, CStr};
 use core::mem::{align_of, offset_of, size_of};
