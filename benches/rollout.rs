@@ -26,7 +26,9 @@ fn rollout(c: &mut Criterion) {
     let (w, start) = (task.true_weights(), task.nominal_start());
     let r = TaskRun::new(&w, &start);
     assert!(task.rollout(&r).is_ok());
-    group.bench_function("cartpole_swingup", |b| b.iter(|| task.rollout(black_box(&r))));
+    group.bench_function("cartpole_swingup", |b| {
+        b.iter(|| task.rollout(black_box(&r)))
+    });
     group.finish();
 }
 
