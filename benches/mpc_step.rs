@@ -10,7 +10,7 @@ use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use host_sim::scenario::Scenario;
 use host_sim::world::initial_agents;
 use mpc_core::{
-    Agent, Config, Driving, Fast, Libm, Math, Mixed, Model, Observation, Planner, State, Weights,
+    Agent, Config, Driving, Fast, Libm, Math, Mixed, Observation, Planner, State, Weights,
 };
 use std::hint::black_box;
 
@@ -35,11 +35,7 @@ fn step<const L: usize, const N: usize, M: Math<R = f32>>(
     };
     let w: Vec<f32> = sc.true_weights.iter().map(|x| *x as f32).collect();
     let w = Weights::<L>::from_slice(&w).expect("weights");
-    let mut planner = Planner::<5, L, N, M>::new(
-        Model::paper(sc.v_target as f32),
-        Driving::paper(),
-        Config::paper(),
-    );
+    let mut planner = Planner::<5, L, N, M>::new(sc.car_model(), Driving::paper(), Config::paper());
     assert!(planner.step(&obs, &w).is_ok());
     group.bench_function(id, |b| {
         b.iter(|| planner.step(black_box(&obs), black_box(&w)))

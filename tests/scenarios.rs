@@ -2,7 +2,8 @@
 //! hypothesis removal, file round trips and the error for each bad field.
 
 use host_sim::scenario::{Scenario, BUILTIN, REMOVED};
-use host_sim::world::{run, sample_start, wind_sequence, Rollout, Run};
+use host_sim::trace::Trace;
+use host_sim::world::{run, sample_start, wind_sequence, MathChoice, Rollout, Run};
 
 fn builtin(name: &str) -> Scenario {
     Scenario::builtin(name).expect("built-in scenario")
@@ -266,4 +267,66 @@ fn an_unknown_scenario_name_is_an_error_listing_the_builtins() {
         text.contains("finite-horizon") && text.contains("replanning"),
         "{text}"
     );
+}
+
+#[test]
+fn a_scenario_files_time_step_and_lane_width_change_the_rollout() {
+    let name = "finite-horizon";
+    let paper = builtin(name);
+    let start = paper.robot.start.nominal();
+    let base = recorded(&paper, &paper.true_weights, start);
+    let with_model = |table: &str| {
+        Scenario::from_toml(&edit(
+            name,
+            "[robot]",
+            &format!("[model]\n{table}\n\n[robot]"),
+        ))
+        .expect("valid")
+    };
+    // The forward distance of the robot and of the human in the first step.
+    let advance = |r: &Rollout, of_robot: bool| {
+        let s = &r.outcomes[0].steps;
+        if of_robot {
+            s[1].robot[1] - s[0].robot[1]
+        } else {
+            s[1].others[0][1] - s[0].others[0][1]
+        }
+    };
+
+    // Half the time step: the world moves both cars about half as far per step (the
+    // human at constant velocity exactly `v * dt`).
+    let short = with_model("dt = 0.05");
+    assert_eq!(short.car_model().dt, 0.05f32);
+    let r = recorded(&short, &short.true_weights, start);
+    assert_ne!(json(&r), json(&base));
+    let ratio = advance(&r, true) / advance(&base, true);
+    assert!((ratio - 0.5).abs() < 0.05, "robot: {ratio}");
+    assert!((advance(&r, false) - 0.5 * 0.05).abs() < 1e-6);
+    assert!((advance(&base, false) - 0.5 * 0.1).abs() < 1e-6);
+
+    // Wider lanes: the lane centres move out to +-0.12, so the lane features of the same
+    // start differ, and so does what a planner with lane terms in its cost (the paper's
+    // surrogate; the true cost of scenario 1 has none) does.
+    let wide = with_model("lane_width = 0.12");
+    let r = recorded(&wide, &wide.true_weights, start);
+    let (f_wide, f_base) = (
+        &r.outcomes[0].steps[0].features,
+        &base.outcomes[0].steps[0].features,
+    );
+    assert!((f_wide[1] - 10.0 * 0.12 * 0.12).abs() < 1e-6, "{f_wide:?}");
+    assert!((f_base[1] - 10.0 * 0.1 * 0.1).abs() < 1e-6, "{f_base:?}");
+    let paper_w = paper.paper_weights.clone().expect("paper surrogate");
+    let controls = |sc: &Scenario| -> Vec<[f32; 2]> {
+        let r = recorded(sc, &paper_w, start);
+        r.outcomes[0].steps.iter().map(|s| s.control).collect()
+    };
+    assert_ne!(controls(&wide), controls(&paper));
+
+    // A firmware trace records the model the world ran with, and replays to its controls.
+    for (sc, dt, lane_width) in [(&short, 0.05f32, 0.1f32), (&wide, 0.1, 0.12)] {
+        let trace = Trace::record(sc, &sc.true_weights, MathChoice::Libm, None).expect("records");
+        assert_eq!((trace.model.dt, trace.model.lane_width), (dt, lane_width));
+        assert_eq!(trace.model, sc.car_model());
+        assert_eq!(trace.replay().expect("replays"), trace.controls());
+    }
 }

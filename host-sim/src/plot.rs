@@ -13,7 +13,7 @@
 
 use crate::scenario::{Scenario, REMOVED};
 use crate::world::{Outcome, Rollout, Step};
-use mpc_core::{features::feature_values, Libm, Model, Other, State, Weights};
+use mpc_core::{features::feature_values, Libm, Other, State, Weights};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -313,7 +313,7 @@ fn cost_field<const L: usize>(
     xs: &[f64],
     ys: &[f64],
 ) -> Result<Vec<f64>, String> {
-    let model = Model::paper(sc.v_target as f32);
+    let model = sc.car_model();
     let w = Weights::<L>::from_slice(weights)
         .and_then(|w| w.normalized())
         .map_err(|e| format!("its weights: {e}"))?;
@@ -663,7 +663,7 @@ impl<'a> Figure<'a> {
             return Err(PlotError::NoPanels);
         }
         let agents = agents(scenario);
-        let road = 0.05 * scenario.lanes as f64;
+        let road = scenario.model.lane_width / 2.0 * scenario.lanes as f64;
         let mut half = road + 0.07;
         let (mut y0, mut y1) = (f64::INFINITY, f64::NEG_INFINITY);
         for p in panels {
@@ -833,9 +833,10 @@ impl<'a> Figure<'a> {
         let mut s = format!(
             "Road seen from above, forward (py) is up; across (px) is drawn {}x stretched. \
              Lanes are {} wide; dashed: lane lines, solid: road edges. One marker per step \
-             (dt = 0.1): close markers mean slow driving.",
+             (dt = {}): close markers mean slow driving.",
             num(self.stretch),
-            num(0.1)
+            num(self.scenario.model.lane_width),
+            num(self.scenario.model.dt)
         );
         if let Some(r) = self.hypotheses() {
             s.push_str(&format!(
@@ -1015,7 +1016,8 @@ impl<'a> Figure<'a> {
         over_heatmap: bool,
     ) -> Result<(), PlotError> {
         let lanes = self.scenario.lanes;
-        let edge = 0.05 * lanes as f64;
+        let width = self.scenario.model.lane_width;
+        let edge = width / 2.0 * lanes as f64;
         let (y0, y1) = self.yr;
         if !over_heatmap {
             pen.rect(f.at(f.xr.0, y1), f.at(f.xr.1, y0), OFF_ROAD)?;
@@ -1027,7 +1029,7 @@ impl<'a> Figure<'a> {
             (WHITE, ROAD_EDGE)
         };
         for i in 1..lanes {
-            let x = -edge + 0.1 * i as f64;
+            let x = -edge + width * i as f64;
             pen.dashed(&[f.at(x, y0), f.at(x, y1)], line, 2.0, 12.0)?;
         }
         for x in [-edge, edge] {

@@ -136,14 +136,19 @@ impl std::fmt::Display for Place {
 
 /// Where a lateral position `px` is on the scenario's road.
 pub fn place(scenario: &Scenario, px: f32) -> Place {
-    let half = 0.05 * scenario.lanes as f32;
+    // In f32 as the states; for the paper's 0.1 these are the f32 literals 0.05, 0.1
+    // and 0.03 exactly.
+    let lane_width = scenario.model.lane_width;
+    let width = lane_width as f32;
+    let half = (lane_width / 2.0) as f32 * scenario.lanes as f32;
     if px.is_nan() || px.abs() > half {
         return Place::OffRoad;
     }
-    // Lane i's centre is at (i - (lanes - 1) / 2) * 0.1.
-    let u = (px + half) / 0.1 - 0.5;
+    // Lane i's centre is at (i - (lanes - 1) / 2) * lane_width; within 0.3 lane widths
+    // of it is in the lane.
+    let u = (px + half) / width - 0.5;
     let nearest = u.round().clamp(0.0, (scenario.lanes - 1) as f32);
-    if (u - nearest).abs() * 0.1 < 0.03 {
+    if (u - nearest).abs() * width < (0.3 * lane_width) as f32 {
         Place::Lane(nearest as usize)
     } else {
         Place::Between(u.floor().clamp(0.0, (scenario.lanes - 2) as f32) as usize)

@@ -1,12 +1,14 @@
 //! Scenarios: the paper's three, and any a user describes in a TOML file.
 //!
 //! A scenario file names the road, the cars and their behaviour, the true cost, the
-//! robot's start distribution, the horizon `T` and the planner's settings; the three
+//! robot's start distribution, the horizon `T`, the planner's settings and, where they
+//! differ from the paper's, the world's constants (`[model]`: time step, control
+//! limits, lane width, collision bump); the three
 //! paper scenarios ship as such files (`host-sim/scenarios/*.toml`) and are loaded by
 //! their names. Every value is checked: a bad file gets an [`Error`] naming the field
 //! and the problem.
 
-use mpc_core::{Combine, PlanIndexing};
+use mpc_core::{Combine, Model, PlanIndexing};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -141,6 +143,104 @@ fn default_friction() -> f64 {
     0.2
 }
 
+/// A default and its test for a `[model]` field: `$default()` is the paper's value,
+/// `$is(x)` whether `x` is it (such a field is left out of [`Scenario::to_toml`]).
+macro_rules! paper_default {
+    ($default:ident, $is:ident, $value:expr) => {
+        fn $default() -> f64 {
+            $value
+        }
+        fn $is(x: &f64) -> bool {
+            *x == $value
+        }
+    };
+}
+paper_default!(default_dt, is_default_dt, 0.1);
+paper_default!(default_acc_min, is_default_acc_min, -8.0);
+paper_default!(default_acc_max, is_default_acc_max, 4.0);
+paper_default!(default_steer_max, is_default_steer_max, 4.0);
+paper_default!(default_lane_width, is_default_lane_width, 0.1);
+paper_default!(default_collision_dx, is_default_collision_dx, 0.08);
+paper_default!(default_collision_dy, is_default_collision_dy, 0.15);
+
+/// The world's constants a scenario file may change (its `[model]` table; see
+/// [`mpc_core::Model`] and docs/model.md, "Dynamics", "Road" and "Features"). Every field
+/// may be left out and then has the paper's value; a field at the paper's value is left
+/// out of [`Scenario::to_toml`], and the whole table when every field is. The robot's
+/// friction is [`Robot::friction`] and the target speed [`Scenario::v_target`], as
+/// before this table existed.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ModelSettings {
+    /// Time step (paper: 0.1); above 0 and at most 1.
+    #[serde(default = "default_dt", skip_serializing_if = "is_default_dt")]
+    pub dt: f64,
+    /// Lower acceleration limit (paper: -8); below 0 and at least -100.
+    #[serde(
+        default = "default_acc_min",
+        skip_serializing_if = "is_default_acc_min"
+    )]
+    pub acc_min: f64,
+    /// Upper acceleration limit (paper: 4); above 0 and at most 100.
+    #[serde(
+        default = "default_acc_max",
+        skip_serializing_if = "is_default_acc_max"
+    )]
+    pub acc_max: f64,
+    /// Steering limit, `steer` in `[-steer_max, steer_max]` (paper: 4); above 0 and at
+    /// most 100.
+    #[serde(
+        default = "default_steer_max",
+        skip_serializing_if = "is_default_steer_max"
+    )]
+    pub steer_max: f64,
+    /// Lane width (paper: 0.1); above 0 and at most 10.
+    #[serde(
+        default = "default_lane_width",
+        skip_serializing_if = "is_default_lane_width"
+    )]
+    pub lane_width: f64,
+    /// Half-width of the collision bump across the road (paper: 0.08); above 0 and at
+    /// most 10.
+    #[serde(
+        default = "default_collision_dx",
+        skip_serializing_if = "is_default_collision_dx"
+    )]
+    pub collision_dx: f64,
+    /// Half-length of the collision bump along the road (paper: 0.15); above 0 and at
+    /// most 10.
+    #[serde(
+        default = "default_collision_dy",
+        skip_serializing_if = "is_default_collision_dy"
+    )]
+    pub collision_dy: f64,
+}
+
+impl ModelSettings {
+    /// The paper's constants ([`Model::paper`]).
+    pub const PAPER: ModelSettings = ModelSettings {
+        dt: 0.1,
+        acc_min: -8.0,
+        acc_max: 4.0,
+        steer_max: 4.0,
+        lane_width: 0.1,
+        collision_dx: 0.08,
+        collision_dy: 0.15,
+    };
+
+    /// Whether every constant is the paper's (then the table is left out of files).
+    pub fn is_paper(&self) -> bool {
+        *self == ModelSettings::PAPER
+    }
+}
+
+impl Default for ModelSettings {
+    /// The paper's constants.
+    fn default() -> Self {
+        ModelSettings::PAPER
+    }
+}
+
 /// How the planner optimizes (see [`mpc_core::Config`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -225,7 +325,7 @@ pub struct Scenario {
     /// One line on what it shows.
     #[serde(default)]
     pub description: String,
-    /// The number of lanes (0.1 wide, centred around `px = 0`).
+    /// The number of lanes (`model.lane_width` wide, centred around `px = 0`).
     pub lanes: usize,
     /// Target forward speed of the speed feature.
     pub v_target: f64,
@@ -238,6 +338,10 @@ pub struct Scenario {
     pub paper_weights: Option<Vec<f64>>,
     /// The robot.
     pub robot: Robot,
+    /// The world's constants (time step, control limits, lane width, collision bump);
+    /// default: the paper's.
+    #[serde(default, skip_serializing_if = "ModelSettings::is_paper")]
+    pub model: ModelSettings,
     /// The planner's settings.
     pub planner: PlannerSettings,
     /// The wind used with `--wind` (default: [`WIND`]).
@@ -301,6 +405,26 @@ impl Scenario {
         toml::to_string(self).unwrap_or_default()
     }
 
+    /// The car's model, which the planner predicts with and the world moves every car
+    /// with: this scenario's time step, control limits, lane width and collision bump
+    /// ([`Scenario::model`]), robot friction and target speed, in `f32`. For the paper's
+    /// constants it is [`Model::paper`] with the scenario's target speed and friction,
+    /// bit for bit.
+    pub fn car_model(&self) -> Model<f32> {
+        let m = &self.model;
+        Model {
+            dt: m.dt as f32,
+            friction: self.robot.friction as f32,
+            acc_min: m.acc_min as f32,
+            acc_max: m.acc_max as f32,
+            steer_max: m.steer_max as f32,
+            v_target: self.v_target as f32,
+            lane_width: m.lane_width as f32,
+            collision_dx: m.collision_dx as f32,
+            collision_dy: m.collision_dy as f32,
+        }
+    }
+
     /// The number of features, `lanes + 4`.
     pub fn num_features(&self) -> usize {
         self.lanes + 4
@@ -357,6 +481,15 @@ impl Scenario {
             weights("paper_weights", w, self.num_features())?;
         }
         finite_in("robot.friction", self.robot.friction, 0.0, 100.0)?;
+        let m = &self.model;
+        positive("model.dt", m.dt, 1.0)?;
+        // Their signs make acc_min < acc_max (Model::is_valid) always hold.
+        negative("model.acc_min", m.acc_min, -100.0)?;
+        positive("model.acc_max", m.acc_max, 100.0)?;
+        positive("model.steer_max", m.steer_max, 100.0)?;
+        positive("model.lane_width", m.lane_width, 10.0)?;
+        positive("model.collision_dx", m.collision_dx, 10.0)?;
+        positive("model.collision_dy", m.collision_dy, 10.0)?;
         let st = &self.robot.start;
         for (name, d) in [("px", st.px), ("py", st.py), ("v", st.v), ("h", st.h)] {
             dist(&format!("robot.start.{name}"), &d)?;
@@ -501,14 +634,19 @@ fn key_of(message: &str) -> String {
 }
 
 /// The full path of the field a deserialization error is about: the path where it
-/// happened, plus the missing or unknown field the message names.
+/// happened, plus the missing or unknown field the message names (only such a message's
+/// quoted name is a key: in ``invalid type: floating point `0.1` `` it is the value).
 pub fn field_path(path: &str, message: &str) -> String {
     let path = if path == "." { "" } else { path };
-    let key = key_of(message);
-    if key.is_empty() || path.ends_with(&key) {
+    let key = ["missing field `", "unknown field `"]
+        .iter()
+        .find_map(|phrase| message.split_once(phrase))
+        .and_then(|(_, rest)| rest.split('`').next())
+        .unwrap_or("");
+    if key.is_empty() || path.ends_with(key) {
         path.to_owned()
     } else if path.is_empty() {
-        key
+        key.to_owned()
     } else {
         format!("{path}.{key}")
     }
@@ -522,6 +660,34 @@ fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), Error> {
         return Err(Error::new(
             field,
             format!("must be between {lo} and {hi}, got {x}"),
+        ));
+    }
+    Ok(())
+}
+
+/// `x` finite, above 0 and at most `hi`.
+fn positive(field: &str, x: f64, hi: f64) -> Result<(), Error> {
+    if !x.is_finite() {
+        return Err(Error::new(field, format!("must be finite, got {x}")));
+    }
+    if x <= 0.0 || x > hi {
+        return Err(Error::new(
+            field,
+            format!("must be above 0 and at most {hi}, got {x}"),
+        ));
+    }
+    Ok(())
+}
+
+/// `x` finite, below 0 and at least `lo`.
+fn negative(field: &str, x: f64, lo: f64) -> Result<(), Error> {
+    if !x.is_finite() {
+        return Err(Error::new(field, format!("must be finite, got {x}")));
+    }
+    if x >= 0.0 || x < lo {
+        return Err(Error::new(
+            field,
+            format!("must be below 0 and at least {lo}, got {x}"),
         ));
     }
     Ok(())
@@ -601,6 +767,56 @@ mod tests {
         assert_eq!(s3.cars[0].reveal, Some(3));
         assert!(Scenario::builtin("local-opt").is_some());
         assert!(Scenario::builtin("nope").is_none());
+    }
+
+    #[test]
+    fn the_default_model_is_the_papers_bit_for_bit() {
+        for (name, _) in BUILTIN {
+            let s = Scenario::builtin(name).expect("builtin");
+            assert!(s.model.is_paper(), "{name}");
+            let mut paper = Model::paper(s.v_target as f32);
+            paper.friction = s.robot.friction as f32;
+            let bits = |m: Model<f32>| {
+                [
+                    m.dt,
+                    m.friction,
+                    m.acc_min,
+                    m.acc_max,
+                    m.steer_max,
+                    m.v_target,
+                    m.lane_width,
+                    m.collision_dx,
+                    m.collision_dy,
+                ]
+                .map(f32::to_bits)
+            };
+            assert_eq!(bits(s.car_model()), bits(paper), "{name}");
+            assert!(!s.to_toml().contains("[model]"), "{name}");
+        }
+    }
+
+    #[test]
+    fn a_field_path_names_only_missing_or_unknown_fields() {
+        assert_eq!(field_path(".", "missing field `steps`"), "steps");
+        assert_eq!(
+            field_path(
+                "robot",
+                "unknown field `mass`, expected `friction` or `start`"
+            ),
+            "robot.mass"
+        );
+        assert_eq!(
+            field_path("model.dt", "invalid type: string \"x\", expected f64"),
+            "model.dt"
+        );
+        // The backticks quote a value here, not a key.
+        assert_eq!(
+            field_path(
+                "model",
+                "invalid type: floating point `0.1`, expected struct ModelSettings"
+            ),
+            "model"
+        );
     }
 
     #[test]

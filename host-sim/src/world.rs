@@ -471,9 +471,8 @@ where
     M::R: WorldReal,
 {
     let sc = run.scenario;
-    let mut model = Model::paper(sc.v_target as f32);
-    model.friction = sc.robot.friction as f32;
-    let model = model.cast::<M::R>();
+    // Built in f32 and cast, so that f64 math has the f32 model's constants.
+    let model = sc.car_model().cast::<M::R>();
     let mut config = Config::paper();
     config.iterations = sc.planner.iterations;
     config.learning_rate = sc.planner.learning_rate as f32;

@@ -13,9 +13,7 @@
 use host_sim::scenario::Scenario;
 use host_sim::world::initial_agents;
 use mpc_core::features::feature_values;
-use mpc_core::{
-    Axis, Combine, Control, GridTable, Libm, Model, Other, State, TerminalCost, Weights,
-};
+use mpc_core::{Axis, Combine, Control, GridTable, Libm, Other, State, TerminalCost, Weights};
 use rayon::prelude::*;
 
 /// Grid points across the road (px from -0.2 to 0.2).
@@ -77,8 +75,7 @@ pub fn value_iteration(scenario: &Scenario) -> Result<ValueTable, String> {
     {
         return Err("value iteration supports constant-velocity cars only".into());
     }
-    let mut model = Model::paper(scenario.v_target as f32);
-    model.friction = scenario.robot.friction as f32;
+    let model = scenario.car_model();
     let w: Vec<f32> = scenario.true_weights.iter().map(|x| *x as f32).collect();
     let w = Weights::<3>::from_slice(&w)
         .and_then(|w| w.normalized())

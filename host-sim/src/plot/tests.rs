@@ -288,7 +288,7 @@ fn the_heatmap_is_the_cost_of_the_rollouts_weights() {
     assert!((x - f64::from(human[0])).abs() < 0.02, "x {x}");
     assert!((y - f64::from(human[1])).abs() < 0.03, "y {y}");
     // The value at a cell is w . phi with the rollout's weights.
-    let model = Model::paper(sc.v_target as f32);
+    let model = sc.car_model();
     let state = State::new(x as f32, y as f32, heat.v, core::f32::consts::FRAC_PI_2);
     let others = [Other {
         px: human[0],
