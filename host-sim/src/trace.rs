@@ -26,10 +26,13 @@
 //! ```
 
 use crate::scenario::Scenario;
-use crate::world::{run_observed, MathChoice, PlannerCall, Run, HORIZONS};
+use crate::world::{
+    dispatch, run_observed, MathChoice, NotBuilt, PlannerCall, PlannerSizes, PlannerVisitor, Run,
+    WorldReal, HORIZONS,
+};
 use mpc_core::{
-    Agent, Combine, Config, Control, Driving, Fast, Libm, Math, Mixed, Model, Observation,
-    PlanIndexing, Planner, State, Weights,
+    Agent, Combine, Config, Control, Driving, Math, Model, Observation, PlanIndexing, Planner,
+    Real, State, Weights,
 };
 use std::fmt;
 use trace_format as tf;
@@ -323,52 +326,44 @@ impl Trace {
     /// control where it refused). For a faithful trace these equal [`Trace::controls`]
     /// bit for bit.
     pub fn replay(&self) -> Result<Vec<[f32; 2]>, TraceError> {
-        match self.horizon {
-            5 => self.replay_lanes::<5>(),
-            10 => self.replay_lanes::<10>(),
-            k => Err(TraceError::Unsupported(format!(
-                "horizon {k} (the host planner is built for {HORIZONS:?})"
-            ))),
-        }
+        let sizes = PlannerSizes {
+            horizon: self.horizon,
+            lanes: self.lanes,
+            agents: self.agents,
+            math: MathChoice::from(self.math),
+        };
+        dispatch(sizes, Replay(self)).unwrap_or_else(|e| {
+            Err(TraceError::Unsupported(match e {
+                NotBuilt::Horizon(k) => {
+                    format!("horizon {k} (the host planner is built for {HORIZONS:?})")
+                }
+                other => other.to_string(),
+            }))
+        })
     }
 
-    fn replay_lanes<const K: usize>(&self) -> Result<Vec<[f32; 2]>, TraceError> {
-        match self.lanes {
-            2 => self.replay_agents::<K, 2>(),
-            3 => self.replay_agents::<K, 3>(),
-            4 => self.replay_agents::<K, 4>(),
-            l => Err(TraceError::Unsupported(format!("{l} lanes"))),
-        }
-    }
-
-    fn replay_agents<const K: usize, const L: usize>(&self) -> Result<Vec<[f32; 2]>, TraceError> {
-        match self.agents {
-            1 => self.replay_math::<K, L, 1>(),
-            2 => self.replay_math::<K, L, 2>(),
-            4 => self.replay_math::<K, L, 4>(),
-            n => Err(TraceError::Unsupported(format!("{n} agents"))),
-        }
-    }
-
-    fn replay_math<const K: usize, const L: usize, const N: usize>(
+    /// [`Trace::replay`] with the planner's sizes and math as compile-time parameters.
+    /// Generic in the number type for [`dispatch`]'s sake; a trace's math is always `f32`,
+    /// where the conversions through `f64` are exact.
+    fn replay_sized<const K: usize, const L: usize, const N: usize, M: Math>(
         &self,
     ) -> Result<Vec<[f32; 2]>, TraceError> {
-        match self.math {
-            tf::Math::Libm => self.replay_sized::<K, L, N, Libm>(),
-            tf::Math::Mixed => self.replay_sized::<K, L, N, Mixed>(),
-            tf::Math::Fast => self.replay_sized::<K, L, N, Fast>(),
+        // A trace holds the planner's agents, padding included: no more padding here.
+        if self.agents != N {
+            return Err(TraceError::Unsupported(format!("{} agents", self.agents)));
         }
-    }
-
-    fn replay_sized<const K: usize, const L: usize, const N: usize, M: Math<R = f32>>(
-        &self,
-    ) -> Result<Vec<[f32; 2]>, TraceError> {
-        let weights = Weights::<L>::from_slice(&self.weights)
+        let real = |x: f32| M::R::lit(f64::from(x));
+        let weights: Vec<M::R> = self.weights.iter().map(|w| real(*w)).collect();
+        let weights = Weights::<L, M::R>::from_slice(&weights)
             .map_err(|e| TraceError::Unsupported(e.to_string()))?;
-        let plans: Vec<Vec<Control>> = self
+        let plans: Vec<Vec<Control<M::R>>> = self
             .plans
             .iter()
-            .map(|p| p.iter().map(|u| Control::new(u[0], u[1])).collect())
+            .map(|p| {
+                p.iter()
+                    .map(|u| Control::new(real(u[0]), real(u[1])))
+                    .collect()
+            })
             .collect();
         if plans.len() != N {
             return Err(TraceError::Unsupported(format!(
@@ -378,7 +373,8 @@ impl Trace {
         }
         let (collision, plan_indexing) = self.driving;
         let driving = Driving::new(collision, plan_indexing);
-        let mut planner = Planner::<K, L, N, M>::new(self.model, driving, self.config.clone());
+        let mut planner =
+            Planner::<K, L, N, M>::new(self.model.cast(), driving, self.config.cast());
         let mut out = Vec::with_capacity(self.steps.len());
         for s in &self.steps {
             if s.agents.len() != N {
@@ -390,17 +386,31 @@ impl Trace {
             }
             let obs = Observation {
                 t: s.t,
-                robot: State::from_array(s.robot),
+                robot: State::from_array(s.robot.map(real)),
                 others: core::array::from_fn(|j| Agent {
-                    state: State::from_array(s.agents[j].0),
+                    state: State::from_array(s.agents[j].0.map(real)),
                     plan: &plans[j],
-                    probability: s.agents[j].1,
+                    probability: real(s.agents[j].1),
                 }),
             };
             let u = planner.step(&obs, &weights).unwrap_or_else(|f| f.control);
-            out.push([u.acc, u.steer]);
+            out.push([u.acc, u.steer].map(|x| x.to_f64() as f32));
         }
         Ok(out)
+    }
+}
+
+/// A trace's replay as a [`PlannerVisitor`].
+struct Replay<'t>(&'t Trace);
+
+impl PlannerVisitor for Replay<'_> {
+    type Output = Result<Vec<[f32; 2]>, TraceError>;
+
+    fn visit<const K: usize, const L: usize, const N: usize, M: Math>(self) -> Self::Output
+    where
+        M::R: WorldReal,
+    {
+        self.0.replay_sized::<K, L, N, M>()
     }
 }
 
@@ -478,6 +488,24 @@ mod tests {
                 }
             }
         }
+    }
+
+    #[test]
+    fn the_committed_firmware_traces_replay_to_their_controls_bit_for_bit() {
+        let dir = concat!(env!("CARGO_MANIFEST_DIR"), "/../firmware/traces");
+        let mut replayed = 0;
+        for entry in std::fs::read_dir(dir).expect("firmware/traces") {
+            let path = entry.expect("entry").path();
+            if path.extension().and_then(|e| e.to_str()) != Some("trace") {
+                continue;
+            }
+            let text = std::fs::read_to_string(&path).expect("reads");
+            let trace = Trace::parse(&text).expect("parses");
+            let controls = trace.replay().expect("replays");
+            assert_eq!(bits(&controls), bits(&trace.controls()), "{path:?}");
+            replayed += 1;
+        }
+        assert_eq!(replayed, 9, "three scenarios, three math choices");
     }
 
     #[test]
@@ -565,6 +593,28 @@ mod tests {
             Trace::record(&sc, &sc.true_weights, MathChoice::F64, None),
             Err(TraceError::Record(_))
         ));
+        // Sizes the host planner is not built for; a trace's agents are never padded.
+        let trace = Trace::parse(&text).expect("parses");
+        let replay_err = |edit: &dyn Fn(&mut Trace)| {
+            let mut t = trace.clone();
+            edit(&mut t);
+            t.replay().expect_err("unsupported").to_string()
+        };
+        assert_eq!(
+            replay_err(&|t| t.horizon = 7),
+            "unsupported trace: horizon 7 (the host planner is built for [5, 10])"
+        );
+        assert_eq!(replay_err(&|t| t.lanes = 5), "unsupported trace: 5 lanes");
+        for n in [0, 3, 5] {
+            assert_eq!(
+                replay_err(&|t| t.agents = n),
+                format!("unsupported trace: {n} agents")
+            );
+        }
+        assert_eq!(
+            replay_err(&|t| t.plans.push(Vec::new())),
+            "unsupported trace: 2 plans for 1 agents"
+        );
         assert!(
             Trace::record(&sc, &sc.true_weights, MathChoice::Libm, Some("nope"))
                 .expect_err("no such outcome")

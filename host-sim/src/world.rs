@@ -2,11 +2,14 @@
 //! dynamics, and the true cost is accumulated (docs/model.md, "Rollout").
 //!
 //! Scenario files choose the horizon, the number of lanes and the number of cars at run
-//! time, the controller takes them as const generics; [`run`] dispatches to a fixed set
-//! of sizes ([`HORIZONS`], [`crate::scenario::MIN_LANES`] to [`crate::scenario::MAX_LANES`] lanes, up to
-//! [`MAX_AGENTS`] cars). A scenario with fewer cars than the chosen size is padded with
-//! cars far off the road that are certainly absent (`p = 0`): the collision bump is
-//! exactly zero there, so padding changes no bit of any result.
+//! time, the controller takes them as const generics; [`dispatch`], the one place that
+//! maps run-time sizes and math to compile-time ones (used by [`run`] and by
+//! [`crate::trace::Trace::replay`]), covers a fixed set of sizes ([`HORIZONS`],
+//! [`crate::scenario::MIN_LANES`] to [`crate::scenario::MAX_LANES`] lanes,
+//! [`AGENT_SIZES`] agents, up to [`MAX_AGENTS`]). A scenario with fewer cars than the
+//! chosen size is padded with cars far off the road that are certainly absent (`p =
+//! 0`): the collision bump is exactly zero there, so padding changes no bit of any
+//! result.
 
 use crate::rng::Rng;
 use crate::scenario::{Scenario, REMOVED};
@@ -22,8 +25,135 @@ use std::time::{Duration, Instant};
 
 /// The horizons `K` a scenario may use.
 pub const HORIZONS: [usize; 2] = [5, 10];
-/// The most cars and hypotheses a scenario may have.
-pub const MAX_AGENTS: usize = 4;
+/// The planner sizes `N` (agents: other cars and hypotheses) [`dispatch`] is built for,
+/// smallest first; fewer agents are padded to the next size ([`planner_agents`]).
+pub const AGENT_SIZES: [usize; 3] = [1, 2, 4];
+/// The most cars and hypotheses a scenario may have: the largest of [`AGENT_SIZES`].
+pub const MAX_AGENTS: usize = AGENT_SIZES[AGENT_SIZES.len() - 1];
+
+/// The planner size `N` for `agents` agents: the smallest of [`AGENT_SIZES`] that holds
+/// them (the rest is padding), or `None` above [`MAX_AGENTS`].
+pub fn planner_agents(agents: usize) -> Option<usize> {
+    AGENT_SIZES.into_iter().find(|&n| n >= agents)
+}
+
+/// The run-time choices the planner takes as compile-time parameters: horizon `K`,
+/// lanes `L`, agents (`N` is [`planner_agents`] of them) and math `M`.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PlannerSizes {
+    /// The horizon `K`: one of [`HORIZONS`].
+    pub horizon: usize,
+    /// The number of lanes `L`: [`crate::scenario::MIN_LANES`] to
+    /// [`crate::scenario::MAX_LANES`].
+    pub lanes: usize,
+    /// The number of agents, at most [`MAX_AGENTS`]; the planner's `N` is the size that
+    /// holds them ([`planner_agents`]).
+    pub agents: usize,
+    /// The controller's math (`f64` only with horizon 5).
+    pub math: MathChoice,
+}
+
+impl PlannerSizes {
+    /// The sizes of `scenario`'s planner with `math`.
+    pub fn of(scenario: &Scenario, math: MathChoice) -> PlannerSizes {
+        PlannerSizes {
+            horizon: scenario.planner.horizon,
+            lanes: scenario.lanes,
+            agents: scenario.num_agents(),
+            math,
+        }
+    }
+}
+
+/// A size or math [`dispatch`] has no planner for.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum NotBuilt {
+    /// A horizon not in [`HORIZONS`].
+    Horizon(usize),
+    /// A number of lanes outside [`crate::scenario::MIN_LANES`] to
+    /// [`crate::scenario::MAX_LANES`].
+    Lanes(usize),
+    /// More agents than [`MAX_AGENTS`].
+    Agents(usize),
+    /// `f64` math with a horizon other than 5 (the horizon given).
+    F64Horizon(usize),
+}
+
+impl std::fmt::Display for NotBuilt {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            NotBuilt::Horizon(k) => write!(f, "horizon {k}"),
+            NotBuilt::Lanes(l) => write!(f, "{l} lanes"),
+            NotBuilt::Agents(n) => write!(f, "{n} agents"),
+            NotBuilt::F64Horizon(k) => write!(f, "f64 math with horizon {k}"),
+        }
+    }
+}
+
+impl std::error::Error for NotBuilt {}
+
+/// Code generic over the planner's compile-time sizes and math, which [`dispatch`]
+/// calls with the sizes chosen at run time.
+pub trait PlannerVisitor {
+    /// What the code returns.
+    type Output;
+
+    /// Runs with horizon `K`, `L` lanes, `N` agents (padding included) and math `M`.
+    fn visit<const K: usize, const L: usize, const N: usize, M: Math>(self) -> Self::Output
+    where
+        M::R: WorldReal;
+}
+
+/// Calls `visitor` with the compile-time sizes and math for `sizes`: the one map from
+/// run-time to compile-time sizes. Checked in this order: horizon ([`HORIZONS`]), lanes,
+/// agents (`N` is [`planner_agents`] of `sizes.agents`, so fewer are padded), math
+/// (`f64` only with horizon 5, which keeps the number of compiled planners, and so the
+/// build time, down).
+pub fn dispatch<V: PlannerVisitor>(sizes: PlannerSizes, visitor: V) -> Result<V::Output, NotBuilt> {
+    match sizes.horizon {
+        5 => by_lanes::<5, V>(sizes, visitor),
+        10 => by_lanes::<10, V>(sizes, visitor),
+        k => Err(NotBuilt::Horizon(k)),
+    }
+}
+
+fn by_lanes<const K: usize, V: PlannerVisitor>(
+    sizes: PlannerSizes,
+    visitor: V,
+) -> Result<V::Output, NotBuilt> {
+    match sizes.lanes {
+        2 => by_agents::<K, 2, V>(sizes, visitor),
+        3 => by_agents::<K, 3, V>(sizes, visitor),
+        4 => by_agents::<K, 4, V>(sizes, visitor),
+        l => Err(NotBuilt::Lanes(l)),
+    }
+}
+
+fn by_agents<const K: usize, const L: usize, V: PlannerVisitor>(
+    sizes: PlannerSizes,
+    visitor: V,
+) -> Result<V::Output, NotBuilt> {
+    // The arms are AGENT_SIZES.
+    match planner_agents(sizes.agents) {
+        Some(1) => by_math::<K, L, 1, V>(sizes, visitor),
+        Some(2) => by_math::<K, L, 2, V>(sizes, visitor),
+        Some(4) => by_math::<K, L, 4, V>(sizes, visitor),
+        _ => Err(NotBuilt::Agents(sizes.agents)),
+    }
+}
+
+fn by_math<const K: usize, const L: usize, const N: usize, V: PlannerVisitor>(
+    sizes: PlannerSizes,
+    visitor: V,
+) -> Result<V::Output, NotBuilt> {
+    Ok(match sizes.math {
+        MathChoice::Libm => visitor.visit::<K, L, N, Libm>(),
+        MathChoice::Mixed => visitor.visit::<K, L, N, mpc_core::Mixed>(),
+        MathChoice::Fast => visitor.visit::<K, L, N, mpc_core::Fast>(),
+        MathChoice::F64 if K == 5 => visitor.visit::<5, L, N, Libm64>(),
+        MathChoice::F64 => return Err(NotBuilt::F64Horizon(K)),
+    })
+}
 
 /// The controller's math library and number type.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
@@ -235,7 +365,7 @@ pub fn sample_start(scenario: &Scenario, seed: u64) -> [f32; 4] {
 
 /// Runs one rollout.
 pub fn run(run: &Run<'_>) -> Result<Rollout, RunError> {
-    dispatch(run, None)
+    run_with(run, None)
 }
 
 /// One other car as the planner was given it at one step, rounded to `f32` (exact for
@@ -283,13 +413,13 @@ pub fn run_observed(
     run: &Run<'_>,
     observer: &mut dyn FnMut(&PlannerCall<'_>),
 ) -> Result<Rollout, RunError> {
-    dispatch(run, Some(observer))
+    run_with(run, Some(observer))
 }
 
 /// Called with every planner call of a rollout (see [`run_observed`]).
 type Observer<'o> = Option<&'o mut dyn FnMut(&PlannerCall<'_>)>;
 
-fn dispatch(run: &Run<'_>, observer: Observer<'_>) -> Result<Rollout, RunError> {
+fn run_with(run: &Run<'_>, observer: Observer<'_>) -> Result<Rollout, RunError> {
     let sc = run.scenario;
     if run.weights.len() != sc.num_features() {
         return Err(RunError::WrongWeightCount {
@@ -302,47 +432,29 @@ fn dispatch(run: &Run<'_>, observer: Observer<'_>) -> Result<Rollout, RunError> 
             "a terminal cost with f64 math".into(),
         ));
     }
-    match sc.planner.horizon {
-        5 => by_lanes::<5>(run, observer),
-        10 => by_lanes::<10>(run, observer),
-        k => Err(RunError::Unsupported(format!("horizon {k}"))),
-    }
-}
-
-fn by_lanes<const K: usize>(run: &Run<'_>, observer: Observer<'_>) -> Result<Rollout, RunError> {
-    match run.scenario.lanes {
-        2 => by_agents::<K, 2>(run, observer),
-        3 => by_agents::<K, 3>(run, observer),
-        4 => by_agents::<K, 4>(run, observer),
-        l => Err(RunError::Unsupported(format!("{l} lanes"))),
-    }
-}
-
-fn by_agents<const K: usize, const L: usize>(
-    run: &Run<'_>,
-    observer: Observer<'_>,
-) -> Result<Rollout, RunError> {
-    match run.scenario.num_agents() {
-        0 | 1 => by_math::<K, L, 1>(run, observer),
-        2 => by_math::<K, L, 2>(run, observer),
-        3 | 4 => by_math::<K, L, 4>(run, observer),
-        n => Err(RunError::Unsupported(format!("{n} cars"))),
-    }
-}
-
-fn by_math<const K: usize, const L: usize, const N: usize>(
-    run: &Run<'_>,
-    observer: Observer<'_>,
-) -> Result<Rollout, RunError> {
-    Ok(match run.math {
-        MathChoice::Libm => simulate_observed::<K, L, N, Libm>(run, observer),
-        MathChoice::Mixed => simulate_observed::<K, L, N, mpc_core::Mixed>(run, observer),
-        MathChoice::Fast => simulate_observed::<K, L, N, mpc_core::Fast>(run, observer),
-        // Double precision is a reference for the paper's horizon only (it keeps the
-        // number of compiled planners, and so the build time, down).
-        MathChoice::F64 if K == 5 => simulate_observed::<5, L, N, Libm64>(run, observer),
-        MathChoice::F64 => return Err(RunError::Unsupported(format!("f64 math with horizon {K}"))),
+    dispatch(PlannerSizes::of(sc, run.math), Simulation { run, observer }).map_err(|e| {
+        RunError::Unsupported(match e {
+            NotBuilt::Agents(n) => format!("{n} cars"),
+            other => other.to_string(),
+        })
     })
+}
+
+/// A rollout as a [`PlannerVisitor`]: [`simulate_observed`] at the dispatched sizes.
+struct Simulation<'r, 'a, 'o> {
+    run: &'r Run<'a>,
+    observer: Observer<'o>,
+}
+
+impl PlannerVisitor for Simulation<'_, '_, '_> {
+    type Output = Rollout;
+
+    fn visit<const K: usize, const L: usize, const N: usize, M: Math>(self) -> Rollout
+    where
+        M::R: WorldReal,
+    {
+        simulate_observed::<K, L, N, M>(self.run, self.observer)
+    }
 }
 
 /// A car in the world (or a hypothesis of one).

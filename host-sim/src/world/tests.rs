@@ -87,3 +87,94 @@ fn wrong_weight_count_is_an_error() {
         })
     );
 }
+
+/// Reports the compile-time sizes and math it was called with.
+struct Shape;
+
+impl PlannerVisitor for Shape {
+    type Output = (usize, usize, usize, &'static str);
+
+    fn visit<const K: usize, const L: usize, const N: usize, M: Math>(self) -> Self::Output
+    where
+        M::R: WorldReal,
+    {
+        (K, L, N, core::any::type_name::<M>())
+    }
+}
+
+fn sizes(horizon: usize, lanes: usize, agents: usize, math: MathChoice) -> PlannerSizes {
+    PlannerSizes {
+        horizon,
+        lanes,
+        agents,
+        math,
+    }
+}
+
+#[test]
+fn dispatch_maps_every_built_size_and_pads_the_agents() {
+    for k in HORIZONS {
+        for l in crate::scenario::MIN_LANES..=crate::scenario::MAX_LANES {
+            for (agents, n) in [(0, 1), (1, 1), (2, 2), (3, 4), (4, 4)] {
+                for math in MathChoice::ALL {
+                    let got = dispatch(sizes(k, l, agents, math), Shape);
+                    if math == MathChoice::F64 && k != 5 {
+                        assert_eq!(got, Err(NotBuilt::F64Horizon(k)));
+                        continue;
+                    }
+                    let (gk, gl, gn, m) = got.expect("built");
+                    assert_eq!((gk, gl, gn), (k, l, n), "{k} {l} {agents} {math:?}");
+                    let want = match math {
+                        MathChoice::Libm => "Libm",
+                        MathChoice::Mixed => "Mixed",
+                        MathChoice::Fast => "Fast",
+                        MathChoice::F64 => "Libm64",
+                    };
+                    assert!(m.ends_with(&format!("::{want}")), "{m} for {math:?}");
+                }
+            }
+        }
+    }
+    assert_eq!(planner_agents(MAX_AGENTS), Some(MAX_AGENTS));
+    assert_eq!(planner_agents(MAX_AGENTS + 1), None);
+    let libm = MathChoice::Libm;
+    // Checked in order: horizon, lanes, agents.
+    assert_eq!(
+        dispatch(sizes(7, 9, 9, libm), Shape),
+        Err(NotBuilt::Horizon(7))
+    );
+    assert_eq!(
+        dispatch(sizes(5, 9, 9, libm), Shape),
+        Err(NotBuilt::Lanes(9))
+    );
+    assert_eq!(
+        dispatch(sizes(5, 1, 0, libm), Shape),
+        Err(NotBuilt::Lanes(1))
+    );
+    assert_eq!(
+        dispatch(sizes(5, 3, 5, libm), Shape),
+        Err(NotBuilt::Agents(5))
+    );
+}
+
+#[test]
+fn unbuilt_sizes_keep_their_messages() {
+    let mut sc = scenario("finite-horizon");
+    let w = sc.true_weights.clone();
+    let message = |sc: &Scenario, math: MathChoice| {
+        let mut r = Run::new(sc, &w, sc.robot.start.nominal());
+        r.math = math;
+        run(&r).expect_err("unsupported").to_string()
+    };
+    sc.planner.horizon = 10;
+    assert_eq!(
+        message(&sc, MathChoice::F64),
+        "unsupported: f64 math with horizon 10"
+    );
+    sc.planner.horizon = 7;
+    assert_eq!(message(&sc, MathChoice::Libm), "unsupported: horizon 7");
+    sc.planner.horizon = 5;
+    let car = sc.cars[0].clone();
+    sc.cars = vec![car; 5];
+    assert_eq!(message(&sc, MathChoice::Libm), "unsupported: 5 cars");
+}
