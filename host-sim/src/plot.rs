@@ -13,7 +13,7 @@
 
 use crate::scenario::{Scenario, REMOVED};
 use crate::world::{Outcome, Rollout, Step};
-use mpc_core::{features::feature_values, Libm, Other, State, Weights};
+use mpc_core::{features::feature_values, AgentPosition, Libm, State, Weights};
 use plotters::coord::Shift;
 use plotters::element::DashedPathElement;
 use plotters::prelude::*;
@@ -309,7 +309,7 @@ fn cost_field<const L: usize>(
     sc: &Scenario,
     weights: &[f32],
     v: f32,
-    others: &[Other<f32>],
+    others: &[AgentPosition<f32>],
     xs: &[f64],
     ys: &[f64],
 ) -> Result<Vec<f64>, String> {
@@ -781,7 +781,7 @@ impl<'a> Figure<'a> {
             if *c == REMOVED {
                 continue;
             }
-            others.push(Other {
+            others.push(AgentPosition {
                 px: c[0],
                 py: c[1],
                 p: a.probability as f32,

@@ -283,10 +283,12 @@ pub struct Hypothesis {
     pub plan: Vec<[f64; 2]>,
 }
 
-/// Another car.
+/// An agent as a scenario file describes it: another car, with its start and its
+/// behaviour (an entry of `[[cars]]`). With hypotheses it is one agent per hypothesis
+/// in the world and the planner ([`Scenario::num_agents`]).
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
-pub struct Car {
+pub struct AgentSpec {
     /// Its name (for reports).
     pub name: String,
     /// Its state at time 0, `[px, py, v, h]`.
@@ -347,9 +349,9 @@ pub struct Scenario {
     /// The wind used with `--wind` (default: [`WIND`]).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wind: Option<Wind>,
-    /// The other cars.
+    /// The other cars, the agents (`[[cars]]` in a file).
     #[serde(default)]
-    pub cars: Vec<Car>,
+    pub cars: Vec<AgentSpec>,
 }
 
 /// The fewest lanes a scenario may have (the dispatch in [`crate::world`]).

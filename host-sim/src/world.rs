@@ -14,8 +14,9 @@
 use crate::rng::Rng;
 use crate::scenario::{Scenario, REMOVED};
 use mpc_core::{
-    feature_name, features::feature_values, Agent, Combine, Config, Control, Driving, Libm, Libm64,
-    Math, Model, Observation, Other, PlanIndexing, Planner, Real, State, TerminalCost, Weights,
+    feature_name, features::feature_values, Agent, AgentPosition, Combine, Config, Control,
+    Driving, Libm, Libm64, Math, Model, Observation, PlanIndexing, Planner, Real, State,
+    TerminalCost, Weights,
 };
 #[cfg(test)]
 mod tests;
@@ -368,8 +369,8 @@ pub fn run(run: &Run<'_>) -> Result<Rollout, RunError> {
     run_with(run, None)
 }
 
-/// One other car as the planner was given it at one step, rounded to `f32` (exact for
-/// the `f32` math choices).
+/// One agent (another car or a hypothesis of one) as the planner was given it at one
+/// step, rounded to `f32` (exact for the `f32` math choices).
 #[derive(Clone, Debug, PartialEq)]
 pub struct ObservedAgent {
     /// Its state `[px, py, v, h]`.
@@ -457,9 +458,9 @@ impl PlannerVisitor for Simulation<'_, '_, '_> {
     }
 }
 
-/// A car in the world (or a hypothesis of one).
+/// An agent in the world: another car (or a hypothesis of one).
 #[derive(Clone, Debug)]
-struct WorldCar<R> {
+struct WorldAgent<R> {
     state: State<R>,
     plan: Vec<Control<R>>,
     friction: R,
@@ -472,14 +473,14 @@ struct WorldCar<R> {
 /// What the planner sees of every car at time 0, in the order the planner gets them
 /// (a car's hypotheses one after another): `(state, known plan, probability)`.
 pub fn initial_agents<R: Real>(sc: &Scenario) -> Vec<(State<R>, Vec<Control<R>>, R)> {
-    world_cars::<R>(sc, 0)
+    world_agents::<R>(sc, 0)
         .into_iter()
         .map(|c| (c.state, c.plan, c.probability))
         .collect()
 }
 
-/// The cars of the world, padded to `n` with absent cars.
-fn world_cars<R: Real>(sc: &Scenario, n: usize) -> Vec<WorldCar<R>> {
+/// The agents of the world, padded to `n` with absent ones.
+fn world_agents<R: Real>(sc: &Scenario, n: usize) -> Vec<WorldAgent<R>> {
     let plan = |p: &[[f64; 2]]| -> Vec<Control<R>> {
         p.iter()
             .map(|u| Control::new(R::lit(u[0]), R::lit(u[1])))
@@ -489,7 +490,7 @@ fn world_cars<R: Real>(sc: &Scenario, n: usize) -> Vec<WorldCar<R>> {
     for (i, car) in sc.cars.iter().enumerate() {
         let state = State::from_array(car.start.map(R::lit));
         if car.hypotheses.is_empty() {
-            cars.push(WorldCar {
+            cars.push(WorldAgent {
                 state,
                 plan: car.plan.as_deref().map(plan).unwrap_or_default(),
                 friction: R::lit(car.friction),
@@ -499,7 +500,7 @@ fn world_cars<R: Real>(sc: &Scenario, n: usize) -> Vec<WorldCar<R>> {
             });
         } else {
             for (k, h) in car.hypotheses.iter().enumerate() {
-                cars.push(WorldCar {
+                cars.push(WorldAgent {
                     state,
                     plan: plan(&h.plan),
                     friction: R::lit(car.friction),
@@ -511,7 +512,7 @@ fn world_cars<R: Real>(sc: &Scenario, n: usize) -> Vec<WorldCar<R>> {
         }
     }
     while cars.len() < n {
-        cars.push(WorldCar {
+        cars.push(WorldAgent {
             state: State::from_array(REMOVED.map(|x| R::lit(f64::from(x)))),
             plan: Vec::new(),
             friction: R::ZERO,
@@ -612,7 +613,7 @@ where
     let mut results = Vec::new();
     for (choice, probability, name) in outcomes(sc) {
         let mut planner = Planner::<K, L, N, M>::new(model, driving, config.clone());
-        let mut cars = world_cars::<M::R>(sc, N);
+        let mut cars = world_agents::<M::R>(sc, N);
         let mut robot = State::from_array(run.start.map(|x| M::R::lit(f64::from(x))));
         let mut total = 0.0f64;
         let mut faults = 0;
@@ -632,9 +633,9 @@ where
                     }
                 }
             }
-            let present: Vec<Other<M::R>> = cars
+            let present: Vec<AgentPosition<M::R>> = cars
                 .iter()
-                .map(|c| Other {
+                .map(|c| AgentPosition {
                     px: c.state.px,
                     py: c.state.py,
                     p: c.probability,

@@ -138,8 +138,8 @@ pub mod vector;
 
 pub use autodiff::{Auto, AutoCost, AutoFeatures, Dual, Dynamics};
 pub use driving::{
-    feature_name, Agent, Combine, Control, Driving, FeatureParams, FeatureVec, Features, Model,
-    Observation, Other, PlanIndexing, Planner, State, Weights,
+    feature_name, Agent, AgentPosition, Combine, Control, Driving, FeatureParams, FeatureVec,
+    Features, Model, Observation, PlanIndexing, Planner, State, Weights,
 };
 pub use error::{safe_control, Error, Fault};
 pub use math::{DefaultMath, Libm, Libm64, Math, MathName};

@@ -13,7 +13,9 @@
 use host_sim::scenario::Scenario;
 use host_sim::world::initial_agents;
 use mpc_core::features::feature_values;
-use mpc_core::{Axis, Combine, Control, GridTable, Libm, Other, State, TerminalCost, Weights};
+use mpc_core::{
+    AgentPosition, Axis, Combine, Control, GridTable, Libm, State, TerminalCost, Weights,
+};
 use rayon::prelude::*;
 
 /// Grid points across the road (px from -0.2 to 0.2).
@@ -85,11 +87,11 @@ pub fn value_iteration(scenario: &Scenario) -> Result<ValueTable, String> {
         .into_iter()
         .map(|a| a.0)
         .collect();
-    let mut others_at: Vec<Vec<Other>> = Vec::new();
+    let mut others_at: Vec<Vec<AgentPosition>> = Vec::new();
     for _ in 0..=NT {
         others_at.push(
             cars.iter()
-                .map(|c| Other {
+                .map(|c| AgentPosition {
                     px: c.px,
                     py: c.py,
                     p: 1.0,

@@ -290,7 +290,7 @@ fn the_heatmap_is_the_cost_of_the_rollouts_weights() {
     // The value at a cell is w . phi with the rollout's weights.
     let model = sc.car_model();
     let state = State::new(x as f32, y as f32, heat.v, core::f32::consts::FRAC_PI_2);
-    let others = [Other {
+    let others = [AgentPosition {
         px: human[0],
         py: human[1],
         p: 1.0,

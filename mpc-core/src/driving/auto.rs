@@ -7,7 +7,7 @@
 //! to measure what they cost ([`AutoPlanner`]); the car ships with its hand-written
 //! derivatives ([`super::Planner`]).
 
-use super::features::{features, FeatureParams, Other};
+use super::features::{features, AgentPosition, FeatureParams};
 use super::model::{advance, Control, Model, State};
 use super::{Agent, Driving};
 use crate::autodiff::{Auto, AutoCost, AutoFeatures, Dynamics, Lift};
@@ -64,8 +64,8 @@ macro_rules! auto_driving {
     ($($l:literal => $f:literal),*) => {$(
         impl<R: Real, const N: usize> AutoCost<R, 4, 2, $f> for AutoDriving<$l, N> {
             type Context<'a> = [Agent<'a, R>; N];
-            type Stage = [Other<R>; N];
-            const STAGE: [Other<R>; N] = <Driving<$l, N> as Cost<R, Model<R>>>::STAGE;
+            type Stage = [AgentPosition<R>; N];
+            const STAGE: [AgentPosition<R>; N] = <Driving<$l, N> as Cost<R, Model<R>>>::STAGE;
             const NAMES: [&'static str; $f] = {
                 let mut names = [""; $f];
                 let mut i = 0;
@@ -85,7 +85,7 @@ macro_rules! auto_driving {
                 &self,
                 context: &[Agent<'_, R>; N],
                 t: u32,
-                stages: &mut [[Other<R>; N]],
+                stages: &mut [[AgentPosition<R>; N]],
             ) -> Result<(), Error> {
                 self.driving.prepare::<M>(&self.model.cast(), context, t, stages)
             }
@@ -93,12 +93,12 @@ macro_rules! auto_driving {
             #[inline(always)]
             fn features<T: Lift<R>, M: Math<R = T>>(
                 &self,
-                stage: &[Other<R>; N],
+                stage: &[AgentPosition<R>; N],
                 x: &SVector<T, 4>,
                 _u: &SVector<T, 2>,
             ) -> SVector<T, $f> {
                 let params = FeatureParams::<$l, T>::new(&self.model.cast());
-                let others = stage.map(|o| Other { px: T::lift(o.px), py: T::lift(o.py), p: T::lift(o.p) });
+                let others = stage.map(|o| AgentPosition { px: T::lift(o.px), py: T::lift(o.py), p: T::lift(o.p) });
                 let x = State::new(x[0], x[1], x[2], x[3]);
                 let v = features::<M, $l>(&params, &x, M::sincos(x.h), &others, self.driving.collision).value;
                 let mut out = SVector::<T, $f>::from_element(T::ZERO);

@@ -235,14 +235,16 @@ pub enum Combine {
     Expectation,
 }
 
-/// Another car as the features see it: a position and a probability.
+/// An agent (another car, or a hypothesis of one) as the features see it: its position
+/// at one time and the probability that it is real. The planner predicts one per
+/// [`crate::Agent`] and stage; the world gives the current ones.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
-pub struct Other<R = f32> {
+pub struct AgentPosition<R = f32> {
     /// Lateral position.
     pub px: R,
     /// Forward position.
     pub py: R,
-    /// Probability that this car (hypothesis) is the real one; `1` for a certain car.
+    /// Probability that this agent (hypothesis) is the real one; `1` for a certain car.
     pub p: R,
 }
 
@@ -463,7 +465,7 @@ pub(crate) fn features<M: Math, const L: usize>(
     params: &FeatureParams<L, M::R>,
     x: &State<M::R>,
     trig: (M::R, M::R),
-    others: &[Other<M::R>],
+    others: &[AgentPosition<M::R>],
     combine: Combine,
 ) -> Jet<L, M::R> {
     let zero = M::R::ZERO;
@@ -560,7 +562,7 @@ pub(crate) fn features<M: Math, const L: usize>(
 pub fn feature_values<M: Math, const L: usize>(
     model: &Model<M::R>,
     x: &State<M::R>,
-    others: &[Other<M::R>],
+    others: &[AgentPosition<M::R>],
     combine: Combine,
 ) -> Features<L, M::R> {
     let params = FeatureParams::<L, M::R>::new(model);
@@ -649,7 +651,7 @@ mod tests {
     fn features_of_the_nominal_scenario_one_start() {
         let m = Model::paper(1.0).cast::<f64>();
         let x = State::new(0.0, -0.9, 0.8, FRAC_PI_2);
-        let human = [Other {
+        let human = [AgentPosition {
             px: 0.0,
             py: -0.6,
             p: 1.0,
@@ -700,12 +702,12 @@ mod tests {
         let m = Model::paper(1.2).cast::<f64>();
         let x = State::new(0.0, 0.0, 1.0, FRAC_PI_2);
         let hyps = [
-            Other {
+            AgentPosition {
                 px: 0.01,
                 py: 0.02,
                 p: 0.5,
             },
-            Other {
+            AgentPosition {
                 px: -0.03,
                 py: 0.0,
                 p: 0.5,

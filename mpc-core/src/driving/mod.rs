@@ -22,7 +22,8 @@ use crate::real::Real;
 use crate::terminal::TerminalCost;
 use features::features;
 pub use features::{
-    feature_name, feature_values, Combine, FeatureParams, FeatureVec, Features, Other, Weights,
+    feature_name, feature_values, AgentPosition, Combine, FeatureParams, FeatureVec, Features,
+    Weights,
 };
 use model::advance;
 pub use model::{Control, Model, State, Tape};
@@ -39,7 +40,7 @@ pub enum PlanIndexing {
     FromNow,
 }
 
-/// Another car as the robot observes it.
+/// An agent: another car (or a hypothesis of one) as the robot observes it.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Agent<'a, R = f32> {
     /// Its current state.
@@ -207,9 +208,9 @@ impl<R: Real> Plant<R> for Model<R> {
 impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N> {
     type Features = FeatureVec<L, R>;
     type Context<'a> = [Agent<'a, R>; N];
-    type Stage = [Other<R>; N];
+    type Stage = [AgentPosition<R>; N];
     type Params = FeatureParams<L, R>;
-    const STAGE: [Other<R>; N] = [Other {
+    const STAGE: [AgentPosition<R>; N] = [AgentPosition {
         px: R::ZERO,
         py: R::ZERO,
         p: R::ZERO,
@@ -232,7 +233,7 @@ impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N
         plant: &Model<R>,
         others: &[Agent<'_, R>; N],
         t: u32,
-        stages: &mut [[Other<R>; N]],
+        stages: &mut [[AgentPosition<R>; N]],
     ) -> Result<(), Error> {
         for (j, agent) in others.iter().enumerate() {
             if !agent.state.is_finite() {
@@ -254,7 +255,7 @@ impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N
                 }
                 x = advance(plant, &x, M::sincos(x.h), &u, R::ZERO, false).0;
                 if let Some(slot) = row.get_mut(j) {
-                    *slot = Other {
+                    *slot = AgentPosition {
                         px: x.px,
                         py: x.py,
                         p,
@@ -269,7 +270,7 @@ impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N
     fn eval<M: Math<R = R>, const COST: bool>(
         &self,
         params: &FeatureParams<L, R>,
-        stage: &[Other<R>; N],
+        stage: &[AgentPosition<R>; N],
         x: &State<R>,
         cache: &(R, R),
         _u: &Control<R>,
@@ -286,7 +287,7 @@ impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N
     fn values<M: Math<R = R>>(
         &self,
         params: &FeatureParams<L, R>,
-        stage: &[Other<R>; N],
+        stage: &[AgentPosition<R>; N],
         x: &State<R>,
         _u: &Control<R>,
     ) -> FeatureVec<L, R> {

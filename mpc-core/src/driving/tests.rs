@@ -725,7 +725,7 @@ mod seam {
     impl Cost<f64, Wrong> for Driving<3, 1> {
         type Features = Weights<3, f64>;
         type Context<'a> = [Agent<'a, f64>; 1];
-        type Stage = [Other<f64>; 1];
+        type Stage = [AgentPosition<f64>; 1];
         type Params = FeatureParams<3, f64>;
         const STAGE: Self::Stage = <Driving<3, 1> as Cost<f64, Model<f64>>>::STAGE;
         const USES_CONTROL: bool = false;
