@@ -14,7 +14,7 @@ use host_sim::scenario::Scenario;
 use host_sim::world::initial_agents;
 use mpc_core::features::feature_values;
 use mpc_core::{
-    Axis, Combine, Control, GridTable, Libm, Model, Other, State, TerminalCost, Weights,
+    AgentPosition, Axis, Combine, Control, GridTable, Libm, State, TerminalCost, Weights,
 };
 use rayon::prelude::*;
 
@@ -77,8 +77,7 @@ pub fn value_iteration(scenario: &Scenario) -> Result<ValueTable, String> {
     {
         return Err("value iteration supports constant-velocity cars only".into());
     }
-    let mut model = Model::paper(scenario.v_target as f32);
-    model.friction = scenario.robot.friction as f32;
+    let model = scenario.car_model();
     let w: Vec<f32> = scenario.true_weights.iter().map(|x| *x as f32).collect();
     let w = Weights::<3>::from_slice(&w)
         .and_then(|w| w.normalized())
@@ -88,11 +87,11 @@ pub fn value_iteration(scenario: &Scenario) -> Result<ValueTable, String> {
         .into_iter()
         .map(|a| a.0)
         .collect();
-    let mut others_at: Vec<Vec<Other>> = Vec::new();
+    let mut others_at: Vec<Vec<AgentPosition>> = Vec::new();
     for _ in 0..=NT {
         others_at.push(
             cars.iter()
-                .map(|c| Other {
+                .map(|c| AgentPosition {
                     px: c.px,
                     py: c.py,
                     p: 1.0,
