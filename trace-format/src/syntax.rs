@@ -1,8 +1,8 @@
 //! The line and record syntax: non-comment lines, words separated by one space, `f32`
-//! values as eight lower-case hexadecimal digits of their bit pattern, and errors that
-//! name the line.
+//! values as eight lower-case hexadecimal digits of their bit pattern (`f64` values as
+//! sixteen), and errors that name the line.
 
-use crate::{MAGIC, VERSION};
+use crate::{MAGIC, PLANT_VERSION, VERSION};
 use std::fmt;
 
 /// A trace that could not be read: the line the problem is on and what it is.
@@ -49,6 +49,33 @@ pub fn parse_hex(word: &str) -> Option<f32> {
         .then(|| u32::from_str_radix(word, 16).ok())
         .flatten()
         .map(f32::from_bits)
+}
+
+/// The bit pattern of `x` as sixteen lower-case hexadecimal digits, as a generic
+/// plant's trace writes the `f64` parameters of its plant.
+///
+/// ```
+/// assert_eq!(trace_format::hex64(1.0), "3ff0000000000000");
+/// assert_eq!(trace_format::hex64(0.05), "3fa999999999999a");
+/// ```
+pub fn hex64(x: f64) -> String {
+    format!("{:016x}", x.to_bits())
+}
+
+/// The `f64` whose bit pattern is `word`, which must be exactly sixteen lower-case
+/// hexadecimal digits (the form [`hex64`] writes); `None` for anything else.
+///
+/// ```
+/// assert_eq!(trace_format::parse_hex64("3ff0000000000000"), Some(1.0));
+/// assert_eq!(trace_format::parse_hex64("3f800000"), None);
+/// ```
+pub fn parse_hex64(word: &str) -> Option<f64> {
+    let digits_ok =
+        word.len() == 16 && word.bytes().all(|b| matches!(b, b'0'..=b'9' | b'a'..=b'f'));
+    digits_ok
+        .then(|| u64::from_str_radix(word, 16).ok())
+        .flatten()
+        .map(f64::from_bits)
 }
 
 /// The records of a trace text: its lines, without the comment lines (those starting
@@ -112,17 +139,37 @@ impl<'a> Lines<'a> {
         })
     }
 
-    /// The version line `ocd-mpc-trace <version>`, which must name [`VERSION`].
+    /// The version line `ocd-mpc-trace <version>`, which must name [`VERSION`] (a car
+    /// trace).
     pub fn header(&mut self) -> Result<(), ParseError> {
+        self.header_version(VERSION)
+    }
+
+    /// The version line `ocd-mpc-trace <version>`, which must name `expected`.
+    pub fn header_version(&mut self, expected: u32) -> Result<(), ParseError> {
         let mut r = self.record("version")?;
         r.keyword(MAGIC)?;
         let version: u32 = r.number("version")?;
-        if version != VERSION {
+        if version != expected {
+            let what = match version {
+                VERSION => " (a car trace: `Trace::parse` reads it)",
+                PLANT_VERSION => " (a generic plant's trace: `PlantTrace::parse` reads it)",
+                _ => "",
+            };
             return Err(r.error(format!(
-                "format version {version}; this reader reads version {VERSION}"
+                "format version {version}; this reader reads version {expected}{what}"
             )));
         }
         r.finish()
+    }
+
+    /// The version the version line `ocd-mpc-trace <version>` names, whatever it is.
+    pub fn version(&mut self) -> Result<u32, ParseError> {
+        let mut r = self.record("version")?;
+        r.keyword(MAGIC)?;
+        let version: u32 = r.number("version")?;
+        r.finish()?;
+        Ok(version)
     }
 
     /// A record `<keyword> <word>`: its word.
@@ -182,6 +229,11 @@ impl<'a> Record<'a> {
         }
     }
 
+    /// The next word, if any is left (possibly empty, between two spaces).
+    pub fn next_word(&mut self) -> Option<&'a str> {
+        self.words.next()
+    }
+
     /// The next word, which must be `expected`.
     pub fn keyword(&mut self, expected: &str) -> Result<(), ParseError> {
         let w = self.word(expected)?;
@@ -211,6 +263,16 @@ impl<'a> Record<'a> {
     pub fn f32(&mut self, what: &str) -> Result<f32, ParseError> {
         let w = self.word(what)?;
         self.hex_word(what, w)
+    }
+
+    /// The next word as an `f64` bit pattern ([`parse_hex64`]).
+    pub fn f64(&mut self, what: &str) -> Result<f64, ParseError> {
+        let w = self.word(what)?;
+        parse_hex64(w).ok_or_else(|| {
+            self.error(format!(
+                "{what} {w:?} is not an f64 bit pattern (sixteen hex digits)"
+            ))
+        })
     }
 
     /// A named field: the word `name`, then an `f32` bit pattern.
