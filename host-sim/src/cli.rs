@@ -35,7 +35,8 @@ enum Command {
         scenario: String,
     },
     /// Record a firmware trace: one outcome of a rollout from the nominal start, the
-    /// planner's every input and control as exact f32 bit patterns.
+    /// planner's every input and control as exact f32 bit patterns (the car: format
+    /// version 1; any other plant: version 2).
     Trace(TraceArgs),
 }
 
@@ -50,7 +51,8 @@ struct TraceArgs {
     /// The controller's math: libm, mixed or fast (the firmware computes in f32).
     #[arg(long, default_value = "libm")]
     math: String,
-    /// The outcome to record (a hypothesis name such as `A`; default: the first).
+    /// The outcome to record (a hypothesis name such as `A`; default: the first; the car
+    /// only).
     #[arg(long)]
     outcome: Option<String>,
     /// Where to write the trace (`-` for standard output).
@@ -126,14 +128,10 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
         }
         Command::Trace(args) => {
             let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
-            let sc = task.car().ok_or_else(|| {
-                format!(
-                    "traces are recorded for the car's scenarios; {} is plant {}",
-                    task.name(),
-                    task.plant()
-                )
-            })?;
-            trace_command(sc, args)
+            match task.car() {
+                Some(sc) => trace_command(sc, args),
+                None => plant_trace_command(task.as_ref(), args),
+            }
         }
     }
 }
@@ -324,6 +322,57 @@ fn trace_command(scenario: &Scenario, args: TraceArgs) -> Result<(), String> {
             args.out,
             trace.steps.len(),
             trace.outcome
+        );
+    }
+    Ok(())
+}
+
+/// The name this program was started as (`host-sim`, `cartpole-sim`, ...), for the
+/// header of the traces it writes.
+fn program_name() -> String {
+    std::env::args_os()
+        .next()
+        .and_then(|a| {
+            std::path::Path::new(&a)
+                .file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+        })
+        .unwrap_or_else(|| "host-sim".to_owned())
+}
+
+/// `host-sim trace` for a plant other than the car: a format-version-2 trace.
+fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
+    if args.outcome.is_some() {
+        return Err(format!(
+            "--outcome: plant {} has one outcome per rollout",
+            task.plant()
+        ));
+    }
+    let (weights, _) = task_weights(task, &args.weights)?;
+    let math = MathChoice::from_name(&args.math)
+        .ok_or_else(|| format!("--math {:?}: expected libm, mixed or fast", args.math))?;
+    let trace =
+        crate::trace::PlantTrace::record(task, &weights, math).map_err(|e| e.to_string())?;
+    let command = format!(
+        "{} trace --scenario {} --weights {} --math {}",
+        program_name(),
+        args.scenario,
+        args.weights,
+        args.math
+    );
+    let text = trace.to_text(&command);
+    if args.out == "-" {
+        std::io::stdout()
+            .lock()
+            .write_all(text.as_bytes())
+            .map_err(|e| e.to_string())?;
+    } else {
+        std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
+        println!(
+            "wrote {} ({} steps of plant {})",
+            args.out,
+            trace.data.steps.len(),
+            trace.data.plant
         );
     }
     Ok(())

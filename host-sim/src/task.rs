@@ -79,6 +79,11 @@ pub struct TaskStep {
     /// The planner's error at this step, if it refused (the safe control was applied).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub fault: Option<String>,
+    /// The same error as a value (what a firmware trace names by its variant): set by
+    /// [`simulate`]; `None` in the car's rollouts, whose traces record faults
+    /// themselves. Not serialized.
+    #[serde(skip)]
+    pub error: Option<mpc_core::Error>,
 }
 
 /// One outcome of a rollout (one for most tasks; the car's hypotheses give several).
@@ -125,6 +130,26 @@ pub struct TaskRollout {
     /// The number of planner steps timed.
     #[serde(skip)]
     pub planner_steps: usize,
+    /// Whether the planner's cost takes no context (its context type is `()`): set by
+    /// [`simulate`]. A generic plant's firmware trace holds no context, so only such
+    /// rollouts can be traced. Not serialized.
+    #[serde(skip)]
+    pub unit_context: bool,
+}
+
+/// What a generic plant's firmware trace records besides its steps
+/// ([`Task::plant_setup`]): the plant's parameters and the planner's settings, as the
+/// planner gets them.
+#[derive(Clone, Debug, PartialEq)]
+pub struct PlantSetup {
+    /// The plant's parameters (`[params]`) as `(name, value)`, in the plant's order.
+    pub params: Vec<(String, f64)>,
+    /// The horizon `K`.
+    pub horizon: usize,
+    /// Iterations, learning rate (in `f32`) and warm start.
+    pub planner: trace_format::PlantPlanner,
+    /// The initializations, each one control in `f32`.
+    pub inits: Vec<Vec<f32>>,
 }
 
 /// Search defaults a scenario file may carry (recorded in a result's settings).
@@ -199,6 +224,13 @@ pub trait Task: Send + Sync {
     fn car(&self) -> Option<&Scenario> {
         None
     }
+    /// What a generic plant's firmware trace records besides its steps (its parameters
+    /// and planner settings, [`crate::trace::PlantTrace::record`]); `None` for a task
+    /// that is not traced that way (the car, whose traces are
+    /// [`crate::trace::Trace`]s), an error for parameters a trace cannot hold.
+    fn plant_setup(&self) -> Option<Result<PlantSetup, String>> {
+        None
+    }
 
     /// Checks a start state: its length and finiteness.
     fn check_start(&self, start: &[f32]) -> Result<(), String> {
@@ -255,12 +287,14 @@ fn car_rollout_to_task(r: Rollout) -> TaskRollout {
                         features: s.features,
                         predicted: s.predicted.iter().map(|p| p.to_vec()).collect(),
                         fault: s.fault,
+                        error: None,
                     })
                     .collect(),
             })
             .collect(),
         planner_time: r.planner_time,
         planner_steps: r.planner_steps,
+        unit_context: false,
     }
 }
 
@@ -589,8 +623,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
     /// The planner's configuration for control vector type `U` (an `f32` vector).
     pub fn config<U: Vector<f32>>(&self) -> Result<Config<f32, U>, RunError> {
         let mut inits = mpc_core::heapless::Vec::new();
-        for u in &self.planner.inits {
-            let v: Vec<f32> = u.iter().map(|x| *x as f32).collect();
+        for v in self.inits_f32() {
             let u = U::from_entries(&v).map_err(|e| RunError::Unsupported(e.to_string()))?;
             inits
                 .push(u)
@@ -598,9 +631,39 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
         }
         Ok(Config {
             iterations: self.planner.iterations,
-            learning_rate: self.planner.learning_rate as f32,
+            learning_rate: self.learning_rate_f32(),
             inits,
             warm_start: self.planner.warm_start,
+        })
+    }
+
+    /// The initializations as the planner gets them (each entry rounded to `f32`).
+    fn inits_f32(&self) -> Vec<Vec<f32>> {
+        self.planner
+            .inits
+            .iter()
+            .map(|u| u.iter().map(|x| *x as f32).collect())
+            .collect()
+    }
+
+    /// The learning rate as the planner gets it (rounded to `f32`).
+    fn learning_rate_f32(&self) -> f32 {
+        self.planner.learning_rate as f32
+    }
+
+    /// What a firmware trace records of this file besides its steps: the parameters
+    /// (through their `Serialize`, [`crate::trace::flat_params`]) and the planner's
+    /// settings exactly as [`PlantFile::config`] gives them to the planner.
+    pub fn plant_setup(&self) -> Result<PlantSetup, String> {
+        Ok(PlantSetup {
+            params: crate::trace::flat_params(&self.plant)?,
+            horizon: self.planner.horizon,
+            planner: trace_format::PlantPlanner {
+                iterations: self.planner.iterations,
+                learning_rate: self.learning_rate_f32(),
+                warm_start: self.planner.warm_start,
+            },
+            inits: self.inits_f32(),
         })
     }
 
@@ -689,7 +752,7 @@ where
             Ok(u) => (u, None),
             Err(f) => {
                 faults += 1;
-                (f.control, Some(f.error.to_string()))
+                (f.control, Some(f.error))
             }
         };
         let plant = planner.plant();
@@ -720,7 +783,8 @@ where
                     .iter()
                     .map(|p| p.entries().collect())
                     .collect(),
-                fault,
+                error: fault,
+                fault: fault.map(|f| f.to_string()),
             });
         }
         x = next;
@@ -744,6 +808,7 @@ where
         }],
         planner_time,
         planner_steps: file.steps,
+        unit_context: std::any::type_name::<C::Context<'static>>() == "()",
     })
 }
 
@@ -816,6 +881,9 @@ impl<S: PlantSpec> Task for PlantTask<S> {
     }
     fn behaviour(&self, rollout: &TaskRollout) -> Vec<String> {
         S::behaviour(&self.file, rollout)
+    }
+    fn plant_setup(&self) -> Option<Result<PlantSetup, String>> {
+        Some(self.file.plant_setup())
     }
 }
 

@@ -142,13 +142,13 @@ pub use driving::{
     Observation, Other, PlanIndexing, Planner, State, Weights,
 };
 pub use error::{safe_control, Error, Fault};
+/// The fixed-capacity containers of [`Config::inits`].
+pub use heapless;
 pub use math::{DefaultMath, Libm, Libm64, Math, MathName};
 #[cfg(feature = "micromath")]
 pub use math::{Fast, Mixed};
 pub use mpc::{Config, CostGradient, Mpc, StepInfo, MAX_INITS};
 pub use nalgebra::{SMatrix, SVector};
-/// The fixed-capacity containers of [`Config::inits`].
-pub use heapless;
 pub use plant::{Cost, Plant, StageEval};
 pub use real::Real;
 pub use terminal::{Axis, GridTable, NoTerminal, TerminalCost};
