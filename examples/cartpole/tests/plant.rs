@@ -1,5 +1,6 @@
 //! The cart-pole through the public path: exact derivatives, scenario files that name
 //! their bad fields, and rollouts through the host-sim command line.
+#![cfg(feature = "host")]
 
 use cartpole::{registry, CartPole, CartPoleSpec, SwingUp, HORIZON};
 use host_sim::task::{PlantFile, TaskRun};
