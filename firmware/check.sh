@@ -3,8 +3,10 @@
 # planner's inputs and controls with the host (`host-sim trace`), build the firmware
 # with that trace and the same math, run it in QEMU (with -icount shift=0, so the
 # instruction counts of the same runs serve report.sh) and compare the controls bit for
-# bit. Also checks that the committed traces in firmware/traces/ are what the host
-# records now.
+# bit. Then the same for a plant other than the car: the cart-pole of examples/cartpole,
+# a generic plant's trace (format version 2) recorded by `cartpole-sim trace` and
+# replayed by the firmware's cart-pole program (feature `cartpole`). Also checks that
+# the committed traces in firmware/traces/ are what the host records now.
 #
 #   firmware/check.sh                  # check everything
 #   firmware/check.sh --update-traces  # also rewrite firmware/traces/ from the host
@@ -12,9 +14,10 @@
 # Environment: OCD_WEIGHTS (relative to the repository root; default: each scenario's
 # shipped result, results/<scenario>.json,
 # whose best weights `tuner bake` put into mpc_core::tuned) chooses the weights the
-# traces are recorded with; HOST_SIM names a host-sim binary to use instead of building
-# one; CARGO_TARGET_DIR is honoured for the host build (the firmware always builds in
-# firmware/target). Outputs (traces, ELF files, QEMU logs) go to firmware/target/check/.
+# car's traces are recorded with; HOST_SIM names a host-sim binary to use instead of
+# building one, CARTPOLE_SIM a cartpole-sim binary; CARGO_TARGET_DIR is honoured for the
+# host build (the firmware always builds in firmware/target). Outputs (traces, ELF
+# files, QEMU logs) go to firmware/target/check/.
 set -euo pipefail
 
 fw="$(cd "$(dirname "$0")" && pwd)"
@@ -58,11 +61,45 @@ log_controls() {
     awk '$1 == "step" && $3 == "t" { for (i = 1; i <= NF; i++) if ($i == "control") print $(i + 1), $(i + 2) }' "$1"
 }
 
+# The cart-pole: a 20-step copy of its swing-up scenario, with weights that give every
+# feature a part (the scenario's true weights leave two at zero), so that the check
+# covers the arithmetic of every feature.
+plant_scenario=firmware/traces/cartpole-swingup-short.toml
+plant_weights="1,0.1,0.01,1,0.5,0.05"
+plant_name=cartpole-swingup-short
+
+# The controls of a generic plant's trace or firmware log, one line of bit patterns
+# (every control entry) per step: the eight-digit words after `control`.
+plant_controls() {
+    awk -v log_lines="${2:-}" '$1 == "step" && (log_lines == "" || $3 == "t") {
+        out = ""
+        for (i = 1; i <= NF; i++) if ($i == "control") {
+            for (j = i + 1; j <= NF && length($j) == 8 && $j ~ /^[0-9a-f]+$/; j++)
+                out = out (out == "" ? "" : " ") $j
+            break
+        }
+        print out
+    }' "$1"
+}
+
+# The firmware's cargo features for the cart-pole and a math choice.
+plant_features_for() {
+    case "$1" in
+        libm) echo "--features cartpole" ;;
+        mixed) echo "--features cartpole,mixed-math" ;;
+        fast) echo "--features cartpole,fast-math" ;;
+    esac
+}
+
 mkdir -p "$work"
 if [ -z "${HOST_SIM:-}" ]; then
     # The test profile: what `cargo test` builds, so CI finds it built already.
     (cd "$root" && cargo build --quiet --profile test -p host-sim)
     HOST_SIM="${CARGO_TARGET_DIR:-$root/target}/debug/host-sim"
+fi
+if [ -z "${CARTPOLE_SIM:-}" ]; then
+    (cd "$root" && cargo build --quiet --profile test -p cartpole --bin cartpole-sim)
+    CARTPOLE_SIM="${CARGO_TARGET_DIR:-$root/target}/debug/cartpole-sim"
 fi
 
 failures=0
@@ -107,8 +144,45 @@ for scenario in "${scenarios[@]}"; do
     done
 done
 
+for math in "${maths[@]}"; do
+    name="$(trace_name "$plant_name" "$math")"
+    base="$work/${name%.trace}"
+    # Relative to the repository root, as for the car.
+    (cd "$root" && "$CARTPOLE_SIM" trace --scenario "$plant_scenario" --weights "$plant_weights" \
+        --math "$math" --out "$base.trace" >/dev/null)
+    if ! cmp -s "$base.trace" "$fw/traces/$name"; then
+        if $update; then
+            cp "$base.trace" "$fw/traces/$name"
+            echo "updated firmware/traces/$name"
+        else
+            echo "STALE: firmware/traces/$name differs from what the host records now" \
+                "(run firmware/check.sh --update-traces)"
+            stale=$((stale + 1))
+        fi
+    fi
+
+    # shellcheck disable=SC2046 # the features are words
+    (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
+        cargo build --quiet --release $(plant_features_for "$math"))
+    cp "$elf_dir/ocd-mpc-firmware" "$base.elf"
+
+    status=0
+    timeout 600 "${qemu[@]}" "$base.elf" >"$base.log" 2>&1 || status=$?
+    plant_controls "$base.trace" >"$base.host"
+    plant_controls "$base.log" log >"$base.target"
+    if [ "$status" -eq 0 ] && [ -s "$base.host" ] && cmp -s "$base.host" "$base.target"; then
+        steps="$(wc -l <"$base.host")"
+        echo "ok    $plant_name (cart-pole) $math: $steps controls bit-identical"
+    else
+        echo "FAIL  $plant_name (cart-pole) $math: QEMU exit status $status; see $base.log"
+        diff "$base.host" "$base.target" | sed -n '1,10p' || true
+        failures=$((failures + 1))
+    fi
+done
+
 if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then
     echo "host/target equality: $failures failed, $stale stale traces"
     exit 1
 fi
 echo "host/target equality: every control of ${#scenarios[@]} scenarios x ${#maths[@]} math choices bit-identical"
+echo "host/target equality: every control of the cart-pole x ${#maths[@]} math choices bit-identical"

@@ -2,8 +2,9 @@
 # CI fragment for the firmware, called by .ci/run (from any directory):
 #   bash firmware/ci.sh
 # Installs QEMU and the ARM binutils when missing, checks formatting and lints, builds
-# the firmware for every math choice with and without defmt, then runs report.sh,
-# which runs the host/target equality check (check.sh) and writes firmware/REPORT.md.
+# the firmware (the car's program and the cart-pole's, feature `cartpole`) for every
+# math choice with and without defmt, then runs report.sh, which runs the host/target
+# equality check (check.sh) and writes firmware/REPORT.md.
 set -euo pipefail
 
 fw="$(cd "$(dirname "$0")" && pwd)"
@@ -32,18 +33,22 @@ fw_target="$fw/target"
 
 step "format and lints"
 cargo fmt --check
-for features in "" defmt "mixed-math,defmt" "fast-math,defmt"; do
+for features in "" defmt "mixed-math,defmt" "fast-math,defmt" \
+    cartpole "cartpole,defmt" "cartpole,mixed-math,defmt" "cartpole,fast-math,defmt"; do
     CARGO_TARGET_DIR="$fw_target" \
         cargo clippy --quiet --release ${features:+--features "$features"} -- -D warnings
 done
 
-step "builds (default trace per math choice, with and without defmt)"
-for math in "" mixed-math fast-math; do
-    for output in "" defmt; do
-        features="$math${math:+${output:+,}}$output"
-        echo "features: [${features}]"
-        CARGO_TARGET_DIR="$fw_target" \
-            cargo build --quiet --release ${features:+--features "$features"}
+step "builds (default trace per program and math choice, with and without defmt)"
+for program in "" cartpole; do
+    for math in "" mixed-math fast-math; do
+        for output in "" defmt; do
+            features="$program"
+            for f in $math $output; do features="${features:+$features,}$f"; done
+            echo "features: [${features}]"
+            CARGO_TARGET_DIR="$fw_target" \
+                cargo build --quiet --release ${features:+--features "$features"}
+        done
     done
 done
 

@@ -3,7 +3,8 @@
 # math choice, under QEMU with -icount shift=0), builds the same firmware with `defmt`
 # and runs it too, and writes firmware/REPORT.md: flash and RAM (arm-none-eabi-size), the
 # stack's high-water marks (cortex-m-rt's paint-stack and a scan) and the instructions
-# per control step (SysTick under -icount), per scenario and math choice.
+# per control step (SysTick under -icount), per scenario and math choice; and the same
+# figures for the cart-pole program (feature `cartpole`, check.sh's cart-pole traces).
 #
 #   firmware/report.sh
 #
@@ -18,6 +19,9 @@ scenarios=(finite-horizon local-opt replanning)
 maths=(libm mixed fast)
 qemu=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -display none -serial null
       -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel)
+
+# The cart-pole's traces (as check.sh names them).
+plant_name=cartpole-swingup-short
 
 # Targets of issue 5.
 target_instructions=600000
@@ -132,6 +136,52 @@ for scenario in "${scenarios[@]}"; do
     done
 done
 
+# The cart-pole: the same figures for its program (judged against no target: the
+# targets are the car's).
+plant_rows=()
+for math in "${maths[@]}"; do
+    base="$(base_for "$plant_name" "$math")"
+    (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
+        cargo build --quiet --release --features "cartpole,$(features_for "$math")")
+    cp "$elf_dir/ocd-mpc-firmware" "$base-defmt.elf"
+    status=0
+    timeout 600 "${qemu[@]}" "$base-defmt.elf" >"$base-defmt.frames" 2>&1 || status=$?
+    if [ "$status" -ne 0 ]; then
+        echo "FAIL  $plant_name (cart-pole) $math with defmt: QEMU exit status $status"
+        defmt_failures=$((defmt_failures + 1))
+    elif command -v defmt-print >/dev/null; then
+        # Decoded, the defmt output must carry the same controls as the trace (the
+        # control's bits are a slice: brackets and commas aside, the eight-digit words
+        # after `control`).
+        defmt-print -e "$base-defmt.elf" <"$base-defmt.frames" >"$base-defmt.log"
+        if ! awk '$1 == "step" && $3 == "t" {
+                gsub(/[][,]/, " ")
+                out = ""
+                for (i = 1; i <= NF; i++) if ($i == "control") {
+                    for (j = i + 1; j <= NF && $j ~ /^(0x)?[0-9a-f]+$/ && length($j) >= 8; j++) {
+                        w = $j; sub(/^0x/, "", w); out = out (out == "" ? "" : " ") w
+                    }
+                    break
+                }
+                print out
+            }' "$base-defmt.log" | cmp -s - "$base.host"; then
+            echo "FAIL  $plant_name (cart-pole) $math with defmt: decoded controls differ from the trace"
+            defmt_failures=$((defmt_failures + 1))
+        fi
+    fi
+
+    steps="$(log_value "$base.log" "trace " steps)"
+    median="$(log_value "$base.log" "instructions per step:" median)"
+    max="$(log_value "$base.log" "instructions per step:" max)"
+    step_stack="$(log_value "$base.log" "stack high-water:" step)"
+    program_stack="$(log_value "$base.log" "stack high-water:" program)"
+    flash="$(flash_of "$base.elf")"
+    flash_defmt="$(flash_of "$base-defmt.elf")"
+    ram="$(ram_of "$base.elf")"
+    code="$(controller_code "$base.elf")"
+    plant_rows+=("| $plant_name | $math | $steps | $(mega "$median") | $(mega "$max") | $(kb "$flash") | $(kb "$flash_defmt") | $(kb "$code") | $ram | $step_stack | $program_stack | $((ram + program_stack)) |")
+done
+
 # The targets, judged on scenario 1.
 s1_mixed_median="${median_of[finite-horizon mixed]}"
 s1_libm_median="${median_of[finite-horizon libm]}"
@@ -157,6 +207,20 @@ per_sincos=$(((s1_libm_median - s1_mixed_median) / sincos_s1))
     echo "| scenario | math | steps | instructions per step, median | max | flash, text output (KB) | flash, defmt (KB) | control step code (KB) | RAM (B) | stack, step (B) | stack, program (B) | RAM + stack (B) |"
     echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     printf '%s\n' "${rows[@]}"
+    echo
+    echo "## The cart-pole"
+    echo
+    echo "A plant other than the car, through the same check: the cart-pole of"
+    echo "\`examples/cartpole\` (automatic derivatives, horizon 20, 3 initializations × 50"
+    echo "iterations, no context), built into the firmware with \`--features cartpole\` and"
+    echo "replaying a generic plant's trace (format version 2) that \`cartpole-sim trace\` recorded"
+    echo "from \`firmware/traces/cartpole-swingup-short.toml\` (the first 20 steps of its swing-up)"
+    echo "with weights that give every feature a part. Every control equals the host's bit for"
+    echo "bit. Its figures are not judged against the targets below, which are the car's."
+    echo
+    echo "| scenario | math | steps | instructions per step, median | max | flash, text output (KB) | flash, defmt (KB) | control step code (KB) | RAM (B) | stack, step (B) | stack, program (B) | RAM + stack (B) |"
+    echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
+    printf '%s\n' "${plant_rows[@]}"
     echo
     echo "## Targets"
     echo

@@ -12,10 +12,22 @@
 //! stack high-water: step <bytes> bytes program <bytes> bytes
 //! result: <matching> of <S> controls bit-identical
 //! ```
+//!
+//! A plant program (feature `plant`) prints the same lines but the header and the steps,
+//! which name its sizes and its control entries (`<u_i bits>` for each control entry,
+//! then each entry's name and decimal value):
+//!
+//! ```text
+//! trace <scenario> plant <plant> math <math> horizon <K> states <NX> controls <NU> features <F> steps <S>
+//! step <i> t <t> control <u_1 bits> ... <name_1> <u_1> ... instructions <n> <ok|MISMATCH host ...>
+//! ```
 
-use mpc_core::{Control, Error};
+#[cfg(not(feature = "plant"))]
+use mpc_core::Control;
+use mpc_core::Error;
 
 /// What one step did, for its output line.
+#[cfg(not(feature = "plant"))]
 #[derive(Clone, Copy, Debug)]
 pub struct StepLine {
     /// The step's index in the trace.
@@ -36,6 +48,52 @@ pub struct StepLine {
     pub matches: bool,
 }
 
+/// What one step of a generic plant did, for its output line.
+#[cfg(feature = "plant")]
+#[derive(Clone, Copy, Debug)]
+pub struct PlantStepLine<'a> {
+    /// The step's index in the trace.
+    pub index: usize,
+    /// The time step.
+    pub t: u32,
+    /// The control entries' names.
+    pub names: &'a [&'a str],
+    /// The firmware's control.
+    pub control: &'a [f32],
+    /// The firmware planner's error, if it refused.
+    pub fault: Option<Error>,
+    /// The control the host recorded.
+    pub host: &'a [f32],
+    /// The host planner's error, if it refused.
+    pub host_fault: Option<Error>,
+    /// Instructions the step took.
+    pub instructions: u64,
+    /// Whether control and fault equal the host's bit for bit.
+    pub matches: bool,
+}
+
+/// The sizes of a generic plant's trace, for the header line.
+#[cfg(feature = "plant")]
+#[derive(Clone, Copy, Debug)]
+pub struct PlantHeader<'a> {
+    /// The scenario.
+    pub scenario: &'a str,
+    /// The plant.
+    pub plant: &'a str,
+    /// The math.
+    pub math: &'a str,
+    /// The horizon `K`.
+    pub horizon: usize,
+    /// State entries.
+    pub states: usize,
+    /// Control entries.
+    pub controls: usize,
+    /// Features.
+    pub features: usize,
+    /// Recorded steps.
+    pub steps: usize,
+}
+
 /// What ended the program early.
 #[derive(Clone, Copy, Debug)]
 pub enum Fatal<'a> {
@@ -52,7 +110,11 @@ pub enum Fatal<'a> {
 
 #[cfg(not(feature = "defmt"))]
 mod imp {
-    use super::{Fatal, StepLine};
+    use super::Fatal;
+    #[cfg(not(feature = "plant"))]
+    use super::StepLine;
+    #[cfg(feature = "plant")]
+    use super::{PlantHeader, PlantStepLine};
     use core::fmt::Write as _;
 
     /// Formats one line into a buffer and writes it with one semihosting call.
@@ -67,6 +129,7 @@ mod imp {
         cortex_m_semihosting::hprint!("{}", buf.as_str());
     }
 
+    #[cfg(not(feature = "plant"))]
     pub fn header(
         scenario: &str,
         outcome: &str,
@@ -87,6 +150,7 @@ mod imp {
         ));
     }
 
+    #[cfg(not(feature = "plant"))]
     pub fn step(s: &StepLine) {
         let verdict = if s.matches { "ok" } else { "MISMATCH" };
         line(format_args!(
@@ -123,9 +187,82 @@ mod imp {
         }
     }
 
+    #[cfg(feature = "plant")]
+    pub fn plant_header(h: &PlantHeader<'_>) {
+        line(format_args!(
+            "trace {} plant {} math {} horizon {} states {} controls {} features {} steps {}",
+            h.scenario, h.plant, h.math, h.horizon, h.states, h.controls, h.features, h.steps
+        ));
+    }
+
+    #[cfg(feature = "plant")]
+    pub fn plant_step(s: &PlantStepLine<'_>) {
+        let verdict = if s.matches { "ok" } else { "MISMATCH" };
+        line(format_args!(
+            "step {} t {} control{}{} instructions {} {verdict}{}",
+            s.index,
+            s.t,
+            Bits(s.control),
+            Named(s.names, s.control),
+            s.instructions,
+            PlantMismatch(s),
+        ));
+    }
+
+    /// Each value's bits, each after a space.
+    #[cfg(feature = "plant")]
+    struct Bits<'a>(&'a [f32]);
+
+    #[cfg(feature = "plant")]
+    impl core::fmt::Display for Bits<'_> {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            for x in self.0 {
+                write!(f, " {:08x}", x.to_bits())?;
+            }
+            Ok(())
+        }
+    }
+
+    /// Each value's name and decimal value, each pair after a space.
+    #[cfg(feature = "plant")]
+    struct Named<'a>(&'a [&'a str], &'a [f32]);
+
+    #[cfg(feature = "plant")]
+    impl core::fmt::Display for Named<'_> {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            for (name, x) in self.0.iter().zip(self.1) {
+                write!(f, " {name} {}", Decimal(*x))?;
+            }
+            Ok(())
+        }
+    }
+
+    /// The host's side of a generic plant's mismatch (nothing when the step matches).
+    #[cfg(feature = "plant")]
+    struct PlantMismatch<'a>(&'a PlantStepLine<'a>);
+
+    #[cfg(feature = "plant")]
+    impl core::fmt::Display for PlantMismatch<'_> {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            let s = self.0;
+            if s.matches {
+                return Ok(());
+            }
+            write!(
+                f,
+                " host{} fault {:?} host fault {:?}",
+                Bits(s.host),
+                s.fault,
+                s.host_fault
+            )
+        }
+    }
+
     /// The host's side of a mismatch (nothing when the step matches).
+    #[cfg(not(feature = "plant"))]
     struct Mismatch<'a>(&'a StepLine);
 
+    #[cfg(not(feature = "plant"))]
     impl core::fmt::Display for Mismatch<'_> {
         fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
             let s = self.0;
@@ -178,9 +315,14 @@ mod imp {
 
 #[cfg(feature = "defmt")]
 mod imp {
-    use super::{Fatal, StepLine};
+    use super::Fatal;
+    #[cfg(not(feature = "plant"))]
+    use super::StepLine;
+    #[cfg(feature = "plant")]
+    use super::{PlantHeader, PlantStepLine};
     use defmt_semihosting as _;
 
+    #[cfg(not(feature = "plant"))]
     pub fn header(
         scenario: &str,
         outcome: &str,
@@ -204,6 +346,7 @@ mod imp {
         );
     }
 
+    #[cfg(not(feature = "plant"))]
     pub fn step(s: &StepLine) {
         if s.matches {
             defmt::println!(
@@ -215,6 +358,53 @@ mod imp {
                 "step {=usize} t {=u32} control {=u32:08x} {=u32:08x} acc {=f32} steer {=f32} instructions {=u64} MISMATCH host {=u32:08x} {=u32:08x} fault {} host fault {}",
                 s.index, s.t, s.control.acc.to_bits(), s.control.steer.to_bits(), s.control.acc, s.control.steer, s.instructions,
                 s.host.acc.to_bits(), s.host.steer.to_bits(), s.fault, s.host_fault
+            );
+        }
+    }
+
+    #[cfg(feature = "plant")]
+    pub fn plant_header(h: &PlantHeader<'_>) {
+        defmt::println!(
+            "trace {=str} plant {=str} math {=str} horizon {=usize} states {=usize} controls {=usize} features {=usize} steps {=usize}",
+            h.scenario, h.plant, h.math, h.horizon, h.states, h.controls, h.features, h.steps
+        );
+    }
+
+    /// The control as bits: at most this many entries are printed.
+    #[cfg(feature = "plant")]
+    const MAX_CONTROLS: usize = 8;
+
+    #[cfg(feature = "plant")]
+    fn bits(xs: &[f32]) -> ([u32; MAX_CONTROLS], usize) {
+        let mut out = [0; MAX_CONTROLS];
+        let mut n = 0;
+        for (o, x) in out.iter_mut().zip(xs) {
+            *o = x.to_bits();
+            n += 1;
+        }
+        (out, n)
+    }
+
+    #[cfg(feature = "plant")]
+    pub fn plant_step(s: &PlantStepLine<'_>) {
+        let (control, n) = bits(s.control);
+        let control = control.get(..n).unwrap_or(&[]);
+        if s.matches {
+            defmt::println!(
+                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} instructions {=u64} ok",
+                s.index,
+                s.t,
+                control,
+                s.names,
+                s.control,
+                s.instructions
+            );
+        } else {
+            let (host, m) = bits(s.host);
+            let host = host.get(..m).unwrap_or(&[]);
+            defmt::println!(
+                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} instructions {=u64} MISMATCH host {=[?]:08x} fault {} host fault {}",
+                s.index, s.t, control, s.names, s.control, s.instructions, host, s.fault, s.host_fault
             );
         }
     }
@@ -258,4 +448,8 @@ mod imp {
     }
 }
 
-pub use imp::{counter_check, fatal, header, step, summary};
+pub use imp::{counter_check, fatal, summary};
+#[cfg(not(feature = "plant"))]
+pub use imp::{header, step};
+#[cfg(feature = "plant")]
+pub use imp::{plant_header, plant_step};
