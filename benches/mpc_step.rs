@@ -4,13 +4,20 @@
 //! Ids `finite_horizon`, `local_opt`, `replanning` use the default math (libm); the same
 //! ids with `_mixed` (micromath `sin`/`cos`, libm `exp`) and `_fast` (micromath
 //! everywhere) measure the other choices in the same run.
+//!
+//! `cartpole_swingup` is one step of the cart-pole example (any plant benches this way).
+//! `finite_horizon_autodiff` is the `finite_horizon` step (libm) with the car forced
+//! through automatic derivatives (`mpc_core::driving::auto::AutoPlanner`: dual numbers
+//! instead of the hand-written pull-back), to measure what they cost.
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
 use host_sim::scenario::Scenario;
 use host_sim::world::initial_agents;
+use mpc_core::driving::auto::{AutoCar, AutoDriving, AutoPlanner};
 use mpc_core::{
-    Agent, Config, Driving, Fast, Libm, Math, Mixed, Observation, Planner, State, Weights,
+    Agent, Auto, AutoFeatures, Config, Driving, Fast, Libm, Math, Mixed, Model, Mpc, Observation,
+    Planner, SVector, State, Weights,
 };
 use std::hint::black_box;
 
@@ -42,8 +49,71 @@ fn step<const L: usize, const N: usize, M: Math<R = f32>>(
     });
 }
 
+/// Benchmarks the step of [`step`] for scenario 1 (`K = 5`, 3 lanes, 1 car, libm) with
+/// the car's derivatives automatic: the same state, cars and weights, as `SVector`s.
+fn step_autodiff(group: &mut BenchmarkGroup<'_, WallTime>, id: &str) {
+    let sc = Scenario::builtin("finite-horizon").expect("built-in scenario");
+    let agents = initial_agents::<f32>(&sc);
+    assert_eq!(agents.len(), 1);
+    let others: [Agent<'_>; 1] = core::array::from_fn(|j| Agent {
+        state: agents[j].0,
+        plan: &agents[j].1,
+        probability: agents[j].2,
+    });
+    let x0 = SVector::from(sc.robot.start.nominal());
+    let w: Vec<f32> = sc.true_weights.iter().map(|x| *x as f32).collect();
+    let weights = Weights::<3>::from_slice(&w).expect("weights");
+    let w = SVector::<f32, 7>::from_iterator(weights.iter());
+    let model = Model::paper(sc.v_target as f32).cast::<f64>();
+    let cost = AutoFeatures(AutoDriving {
+        model,
+        driving: Driving::paper(),
+    });
+    let mut planner: AutoPlanner<5, 3, 1, 7, Libm> =
+        Mpc::new(Auto(AutoCar(model)), cost, Config::paper().cast_to());
+    let u = planner.plan(&x0, &others, 0, &w).expect("a control");
+    // The same step as `finite_horizon` up to rounding.
+    let mut hand = Planner::<5, 3, 1, Libm>::new(
+        Model::paper(sc.v_target as f32),
+        Driving::paper(),
+        Config::paper(),
+    );
+    let obs = Observation {
+        t: 0,
+        robot: State::from_array(sc.robot.start.nominal()),
+        others,
+    };
+    let h = hand.step(&obs, &weights).expect("a control");
+    assert!((u.x - h.acc).abs() <= 1e-3 && (u.y - h.steer).abs() <= 1e-3);
+    group.bench_function(id, |b| {
+        b.iter(|| planner.plan(black_box(&x0), black_box(&others), 0, black_box(&w)))
+    });
+}
+
+/// One control step of the cart-pole example (horizon 20, automatic derivatives) from
+/// the swing-up scenario's nominal start with its true weights, planned as its file says.
+fn cartpole(group: &mut BenchmarkGroup<'_, WallTime>) {
+    use cartpole::{CartPole, CartPoleSpec, SwingUp, HORIZON, SCENARIOS};
+    let file = host_sim::PlantFile::from_toml::<CartPoleSpec>(SCENARIOS[0].1).expect("scenario");
+    let config = file.config().expect("config");
+    let mut planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, HORIZON, Libm> =
+        Mpc::new(Auto(file.plant), AutoFeatures(SwingUp(file.plant)), config);
+    let x0 = SVector::from([0.0f32, 0.0, std::f32::consts::PI, 0.0]);
+    let w: Vec<f32> = file
+        .true_weights_for(&cartpole::FEATURES)
+        .iter()
+        .map(|x| *x as f32)
+        .collect();
+    let w = SVector::<f32, 6>::from_iterator(w);
+    assert!(planner.plan(&x0, &(), 0, &w).is_ok());
+    group.bench_function("cartpole_swingup", |b| {
+        b.iter(|| planner.plan(black_box(&x0), &(), 0, black_box(&w)))
+    });
+}
+
 fn mpc_step(c: &mut Criterion) {
     let mut group = c.benchmark_group("mpc_step");
+    cartpole(&mut group);
     step::<3, 1, Libm>(&mut group, "finite-horizon", "finite_horizon");
     step::<3, 1, Libm>(&mut group, "local-opt", "local_opt");
     step::<2, 2, Libm>(&mut group, "replanning", "replanning");
@@ -53,6 +123,7 @@ fn mpc_step(c: &mut Criterion) {
     step::<3, 1, Fast>(&mut group, "finite-horizon", "finite_horizon_fast");
     step::<3, 1, Fast>(&mut group, "local-opt", "local_opt_fast");
     step::<2, 2, Fast>(&mut group, "replanning", "replanning_fast");
+    step_autodiff(&mut group, "finite_horizon_autodiff");
     group.finish();
 }
 
