@@ -728,6 +728,10 @@ mod tests {
                 continue;
             }
             let text = std::fs::read_to_string(&path).expect("reads");
+            if text.starts_with("ocd-mpc-trace 2") {
+                // A generic plant's trace (the cart-pole's): its own crate replays it.
+                continue;
+            }
             let trace = Trace::parse(&text).expect("parses");
             let controls = trace.replay().expect("replays");
             assert_eq!(bits(&controls), bits(&trace.controls()), "{path:?}");
