@@ -383,6 +383,13 @@ fn smooth_step_rising<M: Math>(y: M::R, w: M::R, inv_s: M::R) -> (M::R, M::R) {
     let iy = one / y;
     let iw = one / (w - y);
     let e = M::exp((iy - iw) * inv_s);
+    // Where `exp` overflows the step is exactly 0 (1 / (1 + inf)) and so is its slope.
+    // Saying so before dividing keeps dual numbers (automatic derivatives) from an
+    // infinite derivative of `e` and a NaN slope; for plain numbers this returns what
+    // the lines below would, bit for bit.
+    if !e.is_finite() {
+        return (zero, zero);
+    }
     let val = one / (one + e);
     let dval = if val > zero && val < one {
         val * (one - val) * ((iy * iy + iw * iw) * inv_s)

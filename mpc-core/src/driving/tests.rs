@@ -687,6 +687,55 @@ mod seam {
         std::eprintln!("automatic vs hand-written gradient, car: worst difference {worst:e}");
     }
 
+    #[test]
+    fn automatic_derivatives_stay_finite_where_the_road_edge_exp_overflows() {
+        // Just past the start of the road-edge step (three lanes: 0.1), `exp` of the
+        // step's logistic overflows in f32; dual numbers once turned that into a NaN
+        // slope that threw away the winning plan.
+        let model = Model::paper(1.0);
+        let m64 = model.cast::<f64>();
+        let w = scenario1_weights().cast::<f32>();
+        let wv = SVector::<f32, 7>::from_iterator(w.iter());
+        let h = core::f32::consts::FRAC_PI_2;
+        let others = [Agent::constant_velocity(State::new(0.0, -0.6, 0.5, h))];
+        let mut hand = Planner::<5, 3, 1, Libm>::new(model, Driving::paper(), Config::paper());
+        let cost = AutoFeatures(AutoDriving::<3, 1> {
+            model: m64,
+            driving: Driving::paper(),
+        });
+        let mut auto: AutoPlanner<5, 3, 1, 7, Libm> =
+            Mpc::new(Auto(AutoCar(m64)), cost, Config::paper().cast_to());
+        for k in 1..200 {
+            let px = 0.1f32 + k as f32 * 2e-5;
+            let x0 = State::new(px, -0.9, 0.8, h);
+            let plan = [Control::new(0.1f32, -0.2); 5];
+            let (c1, g1) = hand
+                .cost_and_gradient(&x0, &others, 0, &w, &NoTerminal, &plan)
+                .unwrap();
+            let (c2, g2) = auto
+                .cost_and_gradient(
+                    &SVector::from(x0.to_array()),
+                    &others,
+                    0,
+                    &wv,
+                    &NoTerminal,
+                    &plan.map(|u| SVector::from([u.acc, u.steer])),
+                )
+                .unwrap();
+            assert!(
+                c2.is_finite() && (c1 - c2).abs() <= 1e-5 * (1.0 + c1.abs()),
+                "px {px}"
+            );
+            for (a, b) in g1.iter().zip(g2.iter()) {
+                assert!(b[0].is_finite() && b[1].is_finite(), "px {px}: {b:?}");
+                assert!(
+                    (a.acc - b[0]).abs() < 1e-4 && (a.steer - b[1]).abs() < 1e-4,
+                    "px {px}"
+                );
+            }
+        }
+    }
+
     /// The car's pull-back with the steering derivative off by 10 %.
     #[derive(Clone, Copy, Debug)]
     struct Wrong(Model<f64>);
