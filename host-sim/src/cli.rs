@@ -216,14 +216,7 @@ fn run_task(task: Arc<dyn Task>, args: RunArgs) -> Result<(), String> {
         note(format!("wrote {}", path.display()));
     }
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&rollout).map_err(|e| e.to_string())?;
-        if path == "-" {
-            let mut out = std::io::stdout().lock();
-            writeln!(out, "{text}").map_err(|e| e.to_string())?;
-        } else {
-            std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {path}: {e}"))?;
-            note(format!("wrote {path}"));
-        }
+        write_json(&rollout, path, note)?;
     }
     Ok(())
 }
@@ -437,14 +430,24 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
         say(format!("wrote {}\n", path.display()));
     }
     if let Some(path) = &args.json {
-        let text = serde_json::to_string_pretty(&rollout).map_err(|e| e.to_string())?;
-        if path == "-" {
-            let mut out = std::io::stdout().lock();
-            writeln!(out, "{text}").map_err(|e| e.to_string())?;
-        } else {
-            std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {path}: {e}"))?;
-            say(format!("wrote {path}\n"));
-        }
+        write_json(&rollout, path, |line| say(line + "\n"))?;
     }
     Ok(())
+}
+/// Writes a rollout as JSON to `path` (`-`: standard output, the JSON alone) and says
+/// where through `say` otherwise.
+fn write_json(
+    rollout: &impl serde::Serialize,
+    path: &str,
+    say: impl Fn(String),
+) -> Result<(), String> {
+    let text = serde_json::to_string_pretty(rollout).map_err(|e| e.to_string())?;
+    if path == "-" {
+        let mut out = std::io::stdout().lock();
+        writeln!(out, "{text}").map_err(|e| e.to_string())
+    } else {
+        std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {path}: {e}"))?;
+        say(format!("wrote {path}"));
+        Ok(())
+    }
 }
