@@ -655,7 +655,8 @@ pub fn field_path(path: &str, message: &str) -> String {
     }
 }
 
-fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), Error> {
+/// `x` finite and in `[lo, hi]`, or an error naming `field`.
+pub(crate) fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), Error> {
     if !x.is_finite() {
         return Err(Error::new(field, format!("must be finite, got {x}")));
     }

@@ -23,7 +23,7 @@
 //! number.
 
 use crate::rng::Rng;
-use crate::scenario::{field_path, Dist, Error as FieldError, Scenario};
+use crate::scenario::{field_path, finite_in, Dist, Error as FieldError, Scenario};
 use crate::world::{self, MathChoice, Rollout, Run, RunError};
 use mpc_core::{Config, Cost, Libm, Math, Mpc, Plant, Vector};
 use serde::de::DeserializeOwned;
@@ -460,19 +460,6 @@ pub trait PlantSpec: Send + Sync + Sized + 'static {
     }
 }
 
-fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), FieldError> {
-    if !x.is_finite() {
-        return Err(FieldError::new(field, format!("must be finite, got {x}")));
-    }
-    if x < lo || x > hi {
-        return Err(FieldError::new(
-            field,
-            format!("must be between {lo} and {hi}, got {x}"),
-        ));
-    }
-    Ok(())
-}
-
 /// `x` fits an `f32` as a finite number.
 fn f32_finite(field: &str, x: f64) -> Result<(), FieldError> {
     if !(x as f32).is_finite() {
@@ -567,9 +554,6 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
             return Err(FieldError::new("planner.iterations", "must be 1 to 100000"));
         }
         finite_in("planner.learning_rate", p.learning_rate, 1e-9, 1e3)?;
-        if p.learning_rate <= 0.0 {
-            return Err(FieldError::new("planner.learning_rate", "must be positive"));
-        }
         if p.inits.is_empty() && !p.warm_start {
             return Err(FieldError::new(
                 "planner.inits",
