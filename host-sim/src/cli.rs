@@ -212,7 +212,7 @@ fn run_task(task: Arc<dyn Task>, args: RunArgs) -> Result<(), String> {
             baseline = task.rollout(&t).map_err(|e| e.to_string())?;
             panels.insert(0, ("true cost", &baseline));
         }
-        crate::series::draw(&panels, path).map_err(|e| e.to_string())?;
+        crate::series::draw_task(task.as_ref(), &panels, path).map_err(|e| e.to_string())?;
         note(format!("wrote {}", path.display()));
     }
     if let Some(path) = &args.json {

@@ -17,5 +17,5 @@ pub mod trace;
 pub mod world;
 
 pub use scenario::Scenario;
-pub use task::{PlantFile, PlantSpec, PlantTask, Registry, Task, TaskRollout, TaskRun};
+pub use task::{PlantFile, PlantSpec, PlantTask, Registry, Sketch, Task, TaskRollout, TaskRun};
 pub use world::{run, MathChoice, Rollout, Run};

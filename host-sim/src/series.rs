@@ -1,12 +1,14 @@
 //! Pictures of any plant's rollout: every state entry, every control entry and the true
 //! stage cost over time, one chart each, with one line per rollout (for example MPC on
-//! the true cost against a surrogate).
+//! the true cost against a surrogate). For a plant that draws itself ([`Task::sketch`]),
+//! [`draw_task`] puts a strip of its poses above the charts: one row per rollout,
+//! [`FRAMES`] poses at evenly spaced steps, each labelled with its step.
 //!
 //! SVG (`.svg`) or PNG (`.png`); both need a TrueType font for their labels (see
 //! [`crate::plot::ensure_font`]). The same input gives the same bytes.
 
 use crate::plot::{ensure_font, PlotError};
-use crate::task::TaskRollout;
+use crate::task::{Sketch, Task, TaskRollout};
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use std::path::Path;
@@ -19,8 +21,58 @@ const COLOURS: [RGBColor; 4] = [
     RGBColor(148, 103, 189),
 ];
 
-/// Draws `rollouts` (`(title, rollout)`, their first outcome) to `path`.
+/// Poses per rollout in the strip.
+pub const FRAMES: usize = 12;
+
+/// The height of one rollout's row of poses, pixels.
+const STRIP_ROW: u32 = 150;
+
+/// Draws `rollouts` (`(title, rollout)`, their first outcome) to `path`, without poses.
 pub fn draw(rollouts: &[(&str, &TaskRollout)], path: &Path) -> Result<(), PlotError> {
+    draw_sketched(rollouts, &|_| None, path)
+}
+
+/// Draws `rollouts` of `task` to `path`, with the strip of the plant's poses when the
+/// task draws itself ([`Task::sketch`]).
+pub fn draw_task(
+    task: &dyn Task,
+    rollouts: &[(&str, &TaskRollout)],
+    path: &Path,
+) -> Result<(), PlotError> {
+    draw_sketched(rollouts, &|state| task.sketch(state), path)
+}
+
+/// The poses of one rollout's strip: `(step, sketch)` at [`FRAMES`] evenly spaced steps
+/// (fewer for a shorter rollout), the first and the last step included.
+pub fn strip(
+    rollout: &TaskRollout,
+    sketch: &dyn Fn(&[f32]) -> Option<Sketch>,
+) -> Vec<(usize, Sketch)> {
+    let Some(o) = rollout.outcomes.first() else {
+        return Vec::new();
+    };
+    let n = o.steps.len();
+    let frames = FRAMES.min(n);
+    (0..frames)
+        .filter_map(|k| {
+            let i = if frames > 1 {
+                k * (n - 1) / (frames - 1)
+            } else {
+                0
+            };
+            let step = &o.steps[i];
+            sketch(&step.state).map(|s| (step.t, s))
+        })
+        .collect()
+}
+
+/// Draws `rollouts` to `path` with `sketch` for the strip of poses (none when it gives
+/// `None` for every state).
+pub fn draw_sketched(
+    rollouts: &[(&str, &TaskRollout)],
+    sketch: &dyn Fn(&[f32]) -> Option<Sketch>,
+    path: &Path,
+) -> Result<(), PlotError> {
     let Some((_, first)) = rollouts.first() else {
         return Err(PlotError::NoPanels);
     };
@@ -40,10 +92,20 @@ pub fn draw(rollouts: &[(&str, &TaskRollout)], path: &Path) -> Result<(), PlotEr
             });
         }
     }
+    let strips: Vec<Vec<(usize, Sketch)>> =
+        rollouts.iter().map(|(_, r)| strip(r, sketch)).collect();
+    let strips = if strips.iter().all(Vec::is_empty) {
+        Vec::new()
+    } else {
+        strips
+    };
     let charts = n_state + n_control + 1;
     let cols = 2usize;
     let rows = charts.div_ceil(cols);
-    let size = (1200u32, 60 + 260 * rows as u32);
+    let size = (
+        1200u32,
+        60 + STRIP_ROW * strips.len() as u32 + 260 * rows as u32,
+    );
     ensure_font()?;
     let ext = path
         .extension()
@@ -54,7 +116,7 @@ pub fn draw(rollouts: &[(&str, &TaskRollout)], path: &Path) -> Result<(), PlotEr
             let mut buf = String::new();
             {
                 let root = SVGBackend::with_string(&mut buf, size).into_drawing_area();
-                render(&root, rollouts, rows, cols)?;
+                render(&root, rollouts, &strips, rows, cols)?;
                 root.present().map_err(|e| PlotError::Draw(e.to_string()))?;
             }
             std::fs::write(path, buf)
@@ -62,7 +124,7 @@ pub fn draw(rollouts: &[(&str, &TaskRollout)], path: &Path) -> Result<(), PlotEr
         }
         "png" => {
             let root = BitMapBackend::new(path, size).into_drawing_area();
-            render(&root, rollouts, rows, cols)?;
+            render(&root, rollouts, &strips, rows, cols)?;
             root.present().map_err(|e| PlotError::Draw(e.to_string()))
         }
         _ => Err(PlotError::UnknownFormat(ext)),
@@ -110,9 +172,90 @@ fn charts(rollouts: &[(&str, &TaskRollout)]) -> Vec<Chart> {
     out
 }
 
+/// The bounding box `(x0, x1, y0, y1)` of sketches (`None` for nothing drawn).
+fn bounds<'a>(sketches: impl Iterator<Item = &'a Sketch>) -> Option<(f64, f64, f64, f64)> {
+    let mut b: Option<(f64, f64, f64, f64)> = None;
+    for s in sketches {
+        let points = s.lines.iter().flatten().chain(&s.dots);
+        for &(x, y) in points.filter(|p| p.0.is_finite() && p.1.is_finite()) {
+            b = Some(b.map_or((x, x, y, y), |(a, c, d, e)| {
+                (a.min(x), c.max(x), d.min(y), e.max(y))
+            }));
+        }
+    }
+    b
+}
+
+/// One rollout's row of poses. Every frame has the same scale and height range; each
+/// is centred on its own pose, so that a plant that travels (the cart) stays in view.
+fn render_strip<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    title: &str,
+    frames: &[(usize, Sketch)],
+    colour: RGBColor,
+    span: (f64, f64, f64),
+) -> Result<(), PlotError> {
+    let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw(e.to_string());
+    let label = ("sans-serif", 14).into_font().color(&BLACK);
+    area.draw_text(title, &label, (20, 4)).map_err(err)?;
+    let (width, y0, y1) = span;
+    let (w, h) = area.dim_in_pixel();
+    let (top, margin) = (22i32, 6i32);
+    let cell = (w as i32 - 40) / FRAMES as i32;
+    let inner_h = h as i32 - top - 20 - margin;
+    let scale = (f64::from(cell - 2 * margin) / width).min(f64::from(inner_h) / (y1 - y0));
+    for (k, (t, sk)) in frames.iter().enumerate() {
+        let Some((a, b, _, _)) = bounds(std::iter::once(sk)) else {
+            continue;
+        };
+        let cx = 20 + cell * k as i32 + cell / 2;
+        let mid = 0.5 * (a + b);
+        let px = |(x, y): (f64, f64)| {
+            (
+                cx + ((x - mid) * scale).round() as i32,
+                top + margin + ((y1 - y) * scale).round() as i32,
+            )
+        };
+        let frame = [
+            (20 + cell * k as i32, top),
+            (20 + cell * (k as i32 + 1) - 2, h as i32 - 20),
+        ];
+        area.draw(&Rectangle::new(
+            frame,
+            RGBColor(220, 220, 220).stroke_width(1),
+        ))
+        .map_err(err)?;
+        for seg in &sk.lines {
+            if seg.iter().all(|p| p.0.is_finite() && p.1.is_finite()) {
+                area.draw(&PathElement::new(
+                    vec![px(seg[0]), px(seg[1])],
+                    colour.stroke_width(2),
+                ))
+                .map_err(err)?;
+            }
+        }
+        for &d in sk
+            .dots
+            .iter()
+            .filter(|p| p.0.is_finite() && p.1.is_finite())
+        {
+            area.draw(&Circle::new(px(d), 3, colour.filled()))
+                .map_err(err)?;
+        }
+        area.draw_text(
+            &format!("t = {t}"),
+            &("sans-serif", 12).into_font().color(&BLACK),
+            (cx - 16, h as i32 - 17),
+        )
+        .map_err(err)?;
+    }
+    Ok(())
+}
+
 fn render<DB: DrawingBackend>(
     root: &DrawingArea<DB, Shift>,
     rollouts: &[(&str, &TaskRollout)],
+    strips: &[Vec<(usize, Sketch)>],
     rows: usize,
     cols: usize,
 ) -> Result<(), PlotError> {
@@ -130,6 +273,23 @@ fn render<DB: DrawingBackend>(
         (20, 20),
     )
     .map_err(err)?;
+    let (strip_area, body) = body.split_vertically(STRIP_ROW * strips.len() as u32);
+    if !strips.is_empty() {
+        // One scale for every frame of every row: the widest pose and the full height.
+        let all = strips.iter().flatten();
+        let width = all
+            .clone()
+            .filter_map(|(_, s)| bounds(std::iter::once(s)).map(|b| b.1 - b.0))
+            .fold(0.0f64, f64::max);
+        let (_, _, y0, y1) = bounds(all.map(|(_, s)| s)).unwrap_or((0.0, 1.0, 0.0, 1.0));
+        let span = (width.max(1e-9) * 1.1, y0, y1.max(y0 + 1e-9));
+        let rows = strip_area.split_evenly((strips.len(), 1));
+        for (k, ((frames, area), (title, _))) in strips.iter().zip(&rows).zip(rollouts).enumerate()
+        {
+            let colour = COLOURS[k % COLOURS.len()];
+            render_strip(area, &format!("{title}: poses"), frames, colour, span)?;
+        }
+    }
     let areas = body.split_evenly((rows, cols));
     for ((title, lines), area) in charts(rollouts).into_iter().zip(areas.iter()) {
         let all = lines.iter().flatten();

@@ -152,6 +152,17 @@ pub struct PlantSetup {
     pub inits: Vec<Vec<f32>>,
 }
 
+/// A drawing of one state of a plant, in the plant's own length units (x right, y up):
+/// line segments and dots. The pictures of a rollout draw it at evenly spaced steps, a
+/// strip of poses ([`crate::series`]).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Sketch {
+    /// Line segments, each from one point to another.
+    pub lines: Vec<[(f64, f64); 2]>,
+    /// Dots (joints, masses).
+    pub dots: Vec<(f64, f64)>,
+}
+
 /// Search defaults a scenario file may carry (recorded in a result's settings).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -219,6 +230,21 @@ pub trait Task: Send + Sync {
     fn rollout(&self, run: &TaskRun<'_>) -> Result<TaskRollout, RunError>;
     /// What a rollout did, in words: one line per outcome.
     fn behaviour(&self, rollout: &TaskRollout) -> Vec<String>;
+    /// The name of the task's goal, if it has one (the cart-pole: `upright`): what
+    /// [`Task::reached`] decides, a column of `tuner study`'s tables.
+    fn goal(&self) -> Option<&str> {
+        None
+    }
+    /// Whether each outcome of a recorded rollout ([`TaskRun::record`]) reached the
+    /// task's [`Task::goal`]; `None` for a task without a goal.
+    fn reached(&self, _rollout: &TaskRollout) -> Option<Vec<bool>> {
+        None
+    }
+    /// A drawing of the plant in `state` (in state order), for the strip of poses in the
+    /// rollout's pictures; `None` for a task that has no drawing.
+    fn sketch(&self, _state: &[f32]) -> Option<Sketch> {
+        None
+    }
     /// The paper's car scenario behind this task, if it is one (for its road pictures
     /// and firmware traces).
     fn car(&self) -> Option<&Scenario> {
@@ -449,6 +475,20 @@ pub trait PlantSpec: Send + Sync + Sized + 'static {
         file: &PlantFile<Self::Params>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError>;
+
+    /// The name of the plant's goal in this scenario, if it has one ([`Task::goal`]).
+    const GOAL: Option<&'static str> = None;
+
+    /// Whether each outcome of a recorded rollout reached [`PlantSpec::GOAL`]
+    /// ([`Task::reached`]); by default `None`, as a plant without a goal.
+    fn reached(_file: &PlantFile<Self::Params>, _rollout: &TaskRollout) -> Option<Vec<bool>> {
+        None
+    }
+
+    /// A drawing of the plant in `state` ([`Task::sketch`]); by default none.
+    fn sketch(_file: &PlantFile<Self::Params>, _state: &[f32]) -> Option<Sketch> {
+        None
+    }
 
     /// What a rollout did, in words (one line per outcome); by default its true cost.
     fn behaviour(_file: &PlantFile<Self::Params>, rollout: &TaskRollout) -> Vec<String> {
@@ -865,6 +905,15 @@ impl<S: PlantSpec> Task for PlantTask<S> {
     }
     fn behaviour(&self, rollout: &TaskRollout) -> Vec<String> {
         S::behaviour(&self.file, rollout)
+    }
+    fn goal(&self) -> Option<&str> {
+        S::GOAL
+    }
+    fn reached(&self, rollout: &TaskRollout) -> Option<Vec<bool>> {
+        S::reached(&self.file, rollout)
+    }
+    fn sketch(&self, state: &[f32]) -> Option<Sketch> {
+        S::sketch(&self.file, state)
     }
     fn plant_setup(&self) -> Option<Result<PlantSetup, String>> {
         Some(self.file.plant_setup())
