@@ -20,6 +20,8 @@
 //!   defaults (the paper's 1 and 0.05 for the car); `--wind` needs a task with wind.
 //! - `bake`: result files of the car (into `mpc-core` and `include/` by default) or of
 //!   any other plant (`--rust <path> --header <path>` required); see [`crate::bake`].
+//! - `study`: the design study of any scenario ([`crate::study`]): trials of CMA-ES and
+//!   random search, C against C′ in training and held out, the task's goal.
 //! - `reproduce`: the paper's results, always on the car.
 
 use crate::result::SearchResult;
@@ -54,6 +56,33 @@ enum Command {
         #[arg(long, default_value = "report")]
         out: PathBuf,
         /// A small run (for CI): fewer trials, replicates and evaluations.
+        #[arg(long)]
+        quick: bool,
+    },
+    /// The design study of one scenario of any plant: searches of seeds 1..=trials
+    /// (CMA-ES and random search), C against C' in training and on held-out starts, and
+    /// the task's goal; writes study.md, study.json and every result file.
+    Study {
+        /// A built-in scenario of any plant the program knows, or a TOML file.
+        #[arg(long)]
+        scenario: String,
+        /// Trials (search seeds 1..=trials).
+        #[arg(long, default_value_t = 7)]
+        trials: usize,
+        /// Evaluations per search.
+        #[arg(long, default_value_t = 85)]
+        budget: usize,
+        /// Held-out test starts.
+        #[arg(long, default_value_t = 24)]
+        test_starts: usize,
+        /// The controller's math: libm, mixed, fast or f64.
+        #[arg(long, default_value = "libm")]
+        math: String,
+        /// The folder to write.
+        #[arg(long)]
+        out: PathBuf,
+        /// A small run (for CI): 2 trials of 18 evaluations, 4 held-out starts (overrides
+        /// --trials, --budget and --test-starts).
         #[arg(long)]
         quick: bool,
     },
@@ -168,6 +197,40 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             let report = crate::reproduce::run_all(plan, quick)?;
             let files = crate::reproduce::write(&report, &out)?;
             print!("{}", crate::reproduce::markdown(&report));
+            for f in files {
+                println!("wrote {}", f.display());
+            }
+            Ok(())
+        }
+        Command::Study {
+            scenario,
+            trials,
+            budget,
+            test_starts,
+            math,
+            out,
+            quick,
+        } => {
+            let math = MathChoice::from_name(&math)
+                .ok_or_else(|| format!("--math {math:?}: expected libm, mixed, fast or f64"))?;
+            let plan = if quick {
+                crate::study::StudyPlan {
+                    math,
+                    ..crate::study::StudyPlan::quick()
+                }
+            } else {
+                crate::study::StudyPlan {
+                    trials,
+                    budget,
+                    test_starts,
+                    math,
+                }
+            };
+            let st =
+                crate::study::run(registry, &scenario, &plan, &[Method::Cmaes, Method::Random])?;
+            let files = crate::study::write(&st, &out)?;
+            print!("{}", crate::study::markdown(&st));
+            println!("study took {:.1} s", st.seconds);
             for f in files {
                 println!("wrote {}", f.display());
             }

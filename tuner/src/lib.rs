@@ -3,7 +3,9 @@
 //! [`search`] runs a search (fitness: the mean true cost of closed-loop rollouts over
 //! fixed start states) on any plant's scenario (a [`host_sim::Task`], loaded through a
 //! [`host_sim::Registry`]), [`result`] is its result file, [`cmaes`] the optimizer,
-//! [`bake`] turns results into Rust constants and a C header, and [`cli`] is the
+//! [`bake`] turns results into Rust constants and a C header, [`study`] is the design
+//! study of any scenario (every trial's searches, held-out starts, the task's goal), and
+//! [`cli`] is the
 //! `tuner` command line, for the car or for a crate's own plants.
 #![forbid(unsafe_code)]
 
@@ -14,4 +16,5 @@ pub mod report_plot;
 pub mod reproduce;
 pub mod result;
 pub mod search;
+pub mod study;
 pub mod value;

@@ -1,0 +1,71 @@
+//! `tuner study` on the paper's car, a task without a goal: no goal columns, the
+//! searches' own numbers, the command line's files.
+
+use host_sim::task::Registry;
+use tuner::search::Method;
+use tuner::study::{self, StudyPlan};
+
+#[test]
+fn a_study_of_the_car_has_no_goal_columns_and_keeps_the_searches_numbers() {
+    let plan = StudyPlan {
+        trials: 1,
+        budget: 3,
+        test_starts: 2,
+        ..StudyPlan::quick()
+    };
+    let st = study::run(&Registry::car(), "finite-horizon", &plan, &[Method::Random]).unwrap();
+    assert_eq!(st.goal, None);
+    let t = &st.trials[0];
+    assert!(t.baseline.reached.is_none() && t.methods[0].test.reached.is_none());
+    assert_eq!(
+        t.baseline.mean.to_bits(),
+        t.methods[0].result.baseline.fitness.to_bits()
+    );
+    assert_eq!(st.test_baseline.costs.len(), 2);
+    let md = study::markdown(&st);
+    assert!(
+        md.contains("| trial | C | random C′ | random reduction |"),
+        "{md}"
+    );
+    assert!(!md.contains("upright"), "{md}");
+}
+
+#[test]
+fn the_study_command_writes_its_tables_and_result_files() {
+    let dir = std::env::temp_dir().join(format!("ocd-study-cli-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(["study", "--scenario", "finite-horizon", "--trials", "1"])
+        .args(["--budget", "2", "--test-starts", "1", "--out"])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    for f in [
+        "study.md",
+        "study.json",
+        "trial-1-cmaes.json",
+        "trial-1-random.json",
+    ] {
+        assert!(dir.join(f).is_file(), "{f} missing");
+    }
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args([
+            "study",
+            "--scenario",
+            "finite-horizon",
+            "--math",
+            "f16",
+            "--out",
+        ])
+        .arg(&dir)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--math"));
+    let _ = std::fs::remove_dir_all(&dir);
+}
