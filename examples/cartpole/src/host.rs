@@ -3,7 +3,7 @@
 
 use crate::{CartPole, SwingUp, FEATURES, HORIZON};
 use host_sim::scenario::Error as FieldError;
-use host_sim::task::{simulate, PlantFile, PlantSpec, TaskRollout, TaskRun};
+use host_sim::task::{simulate, PlantFile, PlantSpec, Sketch, TaskOutcome, TaskRollout, TaskRun};
 use host_sim::world::RunError;
 use mpc_core::{Auto, AutoFeatures, Math, Mpc};
 
@@ -57,27 +57,63 @@ impl PlantSpec for CartPoleSpec {
         )
     }
 
-    fn behaviour(_file: &PlantFile<CartPole>, r: &TaskRollout) -> Vec<String> {
-        r.outcomes
-            .iter()
-            .map(|o| {
-                describe(
-                    &o.steps
-                        .iter()
-                        .map(|s| (s.t, s.state[2]))
-                        .collect::<Vec<_>>(),
-                )
-            })
-            .collect()
+    const GOAL: Option<&'static str> = Some("upright");
+
+    /// Upright: `|theta| < 0.2 rad` (modulo a turn) at every step of the last fifth.
+    fn reached(_file: &PlantFile<CartPole>, r: &TaskRollout) -> Option<Vec<bool>> {
+        Some(
+            r.outcomes
+                .iter()
+                .map(|o| ends_upright(&theta_of(o)))
+                .collect(),
+        )
     }
+
+    /// The cart (a box on a stretch of track) and the pole, in metres.
+    fn sketch(file: &PlantFile<CartPole>, state: &[f32]) -> Option<Sketch> {
+        let (x, th) = (f64::from(*state.first()?), f64::from(*state.get(2)?));
+        let len = 2.0 * file.plant.half_length;
+        let (w, h) = (0.2, 0.1);
+        let tip = (x + len * th.sin(), len * th.cos());
+        let corner = |dx: f64, dy: f64| (x + dx, dy);
+        Some(Sketch {
+            lines: vec![
+                [(x - 3.0 * w, -h), (x + 3.0 * w, -h)],
+                [corner(-w, -h), corner(w, -h)],
+                [corner(w, -h), corner(w, h)],
+                [corner(w, h), corner(-w, h)],
+                [corner(-w, h), corner(-w, -h)],
+                [(x, 0.0), tip],
+            ],
+            dots: vec![(x, 0.0), tip],
+        })
+    }
+
+    fn behaviour(_file: &PlantFile<CartPole>, r: &TaskRollout) -> Vec<String> {
+        r.outcomes.iter().map(|o| describe(&theta_of(o))).collect()
+    }
+}
+
+/// `(t, theta)` of every recorded step of an outcome.
+fn theta_of(o: &TaskOutcome) -> Vec<(usize, f32)> {
+    o.steps.iter().map(|s| (s.t, s.state[2])).collect()
+}
+
+/// The pole within 0.2 rad of upright (modulo a whole turn).
+fn upright(th: f32) -> bool {
+    (th - std::f32::consts::TAU * (th / std::f32::consts::TAU).round()).abs() < 0.2
+}
+
+/// Whether the pole is upright ([`upright`]) at every step of the last fifth of
+/// `(t, theta)` (false for no steps).
+pub fn ends_upright(theta: &[(usize, f32)]) -> bool {
+    let tail = &theta[theta.len() - theta.len() / 5..];
+    !theta.is_empty() && tail.iter().all(|(_, th)| upright(*th))
 }
 
 /// "swings up at step t and balances", or where the pole ends, from `(t, theta)`.
 pub fn describe(theta: &[(usize, f32)]) -> String {
-    let upright =
-        |th: f32| (th - std::f32::consts::TAU * (th / std::f32::consts::TAU).round()).abs() < 0.2;
-    let tail = &theta[theta.len() - theta.len() / 5..];
-    if !theta.is_empty() && tail.iter().all(|(_, th)| upright(*th)) {
+    if ends_upright(theta) {
         let since = theta
             .iter()
             .rposition(|(_, th)| !upright(*th))
@@ -93,11 +129,18 @@ pub fn describe(theta: &[(usize, f32)]) -> String {
     }
 }
 
-/// The scenarios shipped with this crate, `(name, TOML text)`.
-pub const SCENARIOS: [(&str, &str); 1] = [(
-    "cartpole-swingup",
-    include_str!("../scenarios/cartpole-swingup.toml"),
-)];
+/// The scenarios shipped with this crate, `(name, TOML text)`: the swing-up, and the
+/// same with the planner's learning rate 2 (the sensitivity study, `docs/cartpole.md`).
+pub const SCENARIOS: [(&str, &str); 2] = [
+    (
+        "cartpole-swingup",
+        include_str!("../scenarios/cartpole-swingup.toml"),
+    ),
+    (
+        "cartpole-swingup-lr2",
+        include_str!("../scenarios/cartpole-swingup-lr2.toml"),
+    ),
+];
 
 /// The registry of this crate's programs: the car and the cart-pole.
 pub fn registry() -> host_sim::Registry {

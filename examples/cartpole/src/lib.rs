@@ -9,8 +9,10 @@
 //!
 //! Two halves:
 //!
-//! - the plant and its features ([`CartPole`], [`SwingUp`], [`FEATURES`], [`HORIZON`]):
-//!   `#![no_std]` with `mpc-core` alone, so that they go on a microcontroller (the
+//! - the plant and its features ([`CartPole`], [`SwingUp`], [`FEATURES`], [`HORIZON`])
+//!   and the weights the tuner found for them ([`tuned`], made by `cartpole-tuner bake`
+//!   from `results/cartpole-swingup.json`; the C header is
+//!   `include/cartpole_weights.h`): `#![no_std]` with `mpc-core` alone, so that they go on a microcontroller (the
 //!   repository's `firmware/`, feature `cartpole`, replays a host trace of them bit for
 //!   bit);
 //! - the host parts (`CartPoleSpec`, `registry`, `describe`, `SCENARIOS`, the
@@ -30,8 +32,9 @@
 
 #[cfg(feature = "host")]
 mod host;
+pub mod tuned;
 #[cfg(feature = "host")]
-pub use host::{describe, registry, CartPoleSpec, SCENARIOS};
+pub use host::{describe, ends_upright, registry, CartPoleSpec, SCENARIOS};
 
 use mpc_core::autodiff::Lift;
 use mpc_core::{AutoCost, Dynamics, Error, Math, Real, SVector};
