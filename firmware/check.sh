@@ -61,11 +61,12 @@ log_controls() {
     awk '$1 == "step" && $3 == "t" { for (i = 1; i <= NF; i++) if ($i == "control") print $(i + 1), $(i + 2) }' "$1"
 }
 
-# The cart-pole: a 20-step copy of its swing-up scenario, with weights that give every
-# feature a part (the scenario's true weights leave two at zero), so that the check
-# covers the arithmetic of every feature.
+# The cart-pole: a 20-step copy of its swing-up scenario, with the weights the tuner
+# found for it (examples/cartpole/results/cartpole-swingup.json, baked into
+# cartpole::tuned, which the firmware flies); they give every feature a part, so the
+# check covers the arithmetic of every feature.
 plant_scenario=firmware/traces/cartpole-swingup-short.toml
-plant_weights="1,0.1,0.01,1,0.5,0.05"
+plant_weights=examples/cartpole/results/cartpole-swingup.json
 plant_name=cartpole-swingup-short
 
 # The controls of a generic plant's trace or firmware log, one line of bit patterns

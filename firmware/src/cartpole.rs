@@ -3,14 +3,16 @@
 //! `cartpole-sim trace` recorded (format version 2, plant `cartpole`).
 //!
 //! All a plant needs here: its planner type, the checks that the trace is one of this
-//! planner's, and a `static` planner built from the generated constants; the replay is
-//! src/plant.rs.
+//! planner's and was recorded with the baked weights (`cartpole::tuned`, which the
+//! program flies), and a `static` planner built from the generated constants; the
+//! replay is src/plant.rs.
 
 use crate::plant::{self, Recorded};
 use crate::same;
+use cartpole::tuned::CARTPOLE_SWINGUP;
 use cartpole::{CartPole, SwingUp, FEATURES, HORIZON};
 use cortex_m_rt::entry;
-use mpc_core::{Auto, AutoFeatures, DefaultMath, MathName, Mpc};
+use mpc_core::{Auto, AutoFeatures, DefaultMath, MathName, Mpc, SVector};
 
 /// The constants `build.rs` generated from the trace (not every program uses every
 /// one: this one does not name the state entries).
@@ -61,6 +63,29 @@ const _: () = {
     );
 };
 
+/// Whether the trace's weights are the baked ones, bit for bit, at compile time.
+const fn same_weights() -> bool {
+    let mut i = 0;
+    while i < FEATURES.len() {
+        if trace::WEIGHTS.data.0[0][i].to_bits() != CARTPOLE_SWINGUP[i].to_bits() {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+// The firmware flies the weights `cartpole-tuner bake` put into `cartpole::tuned`; the
+// trace must have been recorded with them, or the check would compare two controllers.
+const _: () = assert!(
+    same_weights(),
+    "the trace was recorded with other weights than cartpole::tuned::CARTPOLE_SWINGUP: \
+     re-record it with `firmware/check.sh --update-traces` after `cartpole-tuner bake`"
+);
+
+/// The weights the firmware plans with: the baked ones.
+const WEIGHTS: SVector<f32, 6> = plant::vector(CARTPOLE_SWINGUP);
+
 #[entry]
 fn main() -> ! {
     // The planner and all its memory: a static, created at compile time.
@@ -88,5 +113,5 @@ fn main() -> ! {
         controls: &trace::CONTROLS,
         faults: &trace::FAULTS,
     };
-    plant::replay(PLANNER, &trace::WEIGHTS, &recorded, &mut counts)
+    plant::replay(PLANNER, &WEIGHTS, &recorded, &mut counts)
 }
