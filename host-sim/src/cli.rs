@@ -92,17 +92,47 @@ struct RunArgs {
     compare_true: bool,
 }
 
+/// The error [`print_out`] returns when standard output is a pipe whose reader has
+/// gone (`host-sim run ... | head -1`): the command stops and the program exits 0
+/// without a message ([`exit_code`]), as a reader that stops reading asked for.
+pub const STDOUT_CLOSED: &str = "standard output was closed by its reader";
+
+/// Writes `text` to standard output and flushes it: a write error is an `Err` with
+/// its reason (`cannot write to standard output: No space left on device`), a closed
+/// pipe is [`STDOUT_CLOSED`]. Every line the `host-sim` and `tuner` command lines print
+/// goes through here (`print!` panics on either).
+pub fn print_out(text: &str) -> Result<(), String> {
+    let mut out = std::io::stdout().lock();
+    out.write_all(text.as_bytes())
+        .and_then(|()| out.flush())
+        .map_err(|e| {
+            if e.kind() == std::io::ErrorKind::BrokenPipe {
+                STDOUT_CLOSED.to_owned()
+            } else {
+                format!("cannot write to standard output: {e}")
+            }
+        })
+}
+
+/// The exit code of a command line that ended with `result`: 0 on success and after a
+/// closed standard output ([`STDOUT_CLOSED`], nothing printed), otherwise 1 after
+/// printing `<program>: <error>` to standard error.
+pub fn exit_code(program: &str, result: Result<(), String>) -> ExitCode {
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) if e == STDOUT_CLOSED => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("{program}: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
 /// Runs the `host-sim` command line (arguments from the environment) with the plants
 /// and scenarios of `registry`.
 pub fn main(registry: Registry) -> ExitCode {
     let cli = Cli::parse();
-    match execute(&registry, cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("host-sim: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    exit_code("host-sim", execute(&registry, cli))
 }
 
 fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
@@ -110,14 +140,13 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
         Command::List => {
             for name in registry.builtin_names() {
                 let s = registry.load(name).map_err(|e| e.to_string())?;
-                println!("{name:16} {:8} {}", s.plant(), s.description());
+                print_out(&format!("{name:16} {:8} {}\n", s.plant(), s.description()))?;
             }
             Ok(())
         }
         Command::Show { scenario } => {
             let s = registry.load(&scenario).map_err(|e| e.to_string())?;
-            print!("{}", s.to_toml());
-            Ok(())
+            print_out(&s.to_toml())
         }
         Command::Run(args) => {
             let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
@@ -190,18 +219,16 @@ fn run_task(task: Arc<dyn Task>, args: RunArgs) -> Result<(), String> {
     let json_to_stdout = args.json.as_deref() == Some("-");
     let mut text = String::new();
     task_summary(task.as_ref(), &rollout, &weights_name, &mut text);
-    if json_to_stdout {
-        eprint!("{text}");
-    } else {
-        print!("{text}");
-    }
-    let note = |line: String| {
+    let say = |text: String| {
         if json_to_stdout {
-            eprintln!("{line}");
+            eprint!("{text}");
+            Ok(())
         } else {
-            println!("{line}");
+            print_out(&text)
         }
     };
+    say(text)?;
+    let note = |line: String| say(line + "\n");
     if let Some(path) = &args.plot {
         let baseline;
         let mut panels: Vec<(&str, &TaskRollout)> = vec![(weights_name.as_str(), &rollout)];
@@ -213,7 +240,7 @@ fn run_task(task: Arc<dyn Task>, args: RunArgs) -> Result<(), String> {
             panels.insert(0, ("true cost", &baseline));
         }
         crate::series::draw(&panels, path).map_err(|e| e.to_string())?;
-        note(format!("wrote {}", path.display()));
+        note(format!("wrote {}", path.display()))?;
     }
     if let Some(path) = &args.json {
         write_json(&rollout, path, note)?;
@@ -304,20 +331,16 @@ fn trace_command(scenario: &Scenario, args: TraceArgs) -> Result<(), String> {
     }
     let text = trace.to_text(&command);
     if args.out == "-" {
-        std::io::stdout()
-            .lock()
-            .write_all(text.as_bytes())
-            .map_err(|e| e.to_string())?;
+        print_out(&text)
     } else {
         std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
-        println!(
-            "wrote {} ({} steps of outcome {})",
+        print_out(&format!(
+            "wrote {} ({} steps of outcome {})\n",
             args.out,
             trace.steps.len(),
             trace.outcome
-        );
+        ))
     }
-    Ok(())
 }
 
 /// The name this program was started as (`host-sim`, `cartpole-sim`, ...), for the
@@ -355,20 +378,16 @@ fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
     );
     let text = trace.to_text(&command);
     if args.out == "-" {
-        std::io::stdout()
-            .lock()
-            .write_all(text.as_bytes())
-            .map_err(|e| e.to_string())?;
+        print_out(&text)
     } else {
         std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
-        println!(
-            "wrote {} ({} steps of plant {})",
+        print_out(&format!(
+            "wrote {} ({} steps of plant {})\n",
             args.out,
             trace.data.steps.len(),
             trace.data.plant
-        );
+        ))
     }
-    Ok(())
 }
 
 fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
@@ -385,6 +404,9 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
             if !s.iter().all(|x| x.is_finite()) {
                 return Err("--start: every component must be finite".into());
             }
+            scenario
+                .check_start(&s)
+                .map_err(|e| format!("--start: {e}"))?;
             s
         }
         (None, Some(seed)) => sample_start(scenario, seed),
@@ -403,11 +425,12 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
     let say = |text: String| {
         if json_to_stdout {
             eprint!("{text}");
+            Ok(())
         } else {
-            print!("{text}");
+            print_out(&text)
         }
     };
-    say(summary(scenario, &rollout, &weights_name));
+    say(summary(scenario, &rollout, &weights_name))?;
     if let Some(path) = &args.plot {
         let mut panels = vec![crate::plot::Panel {
             title: weights_name.clone(),
@@ -427,7 +450,7 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
             );
         }
         crate::plot::draw(scenario, &panels, path).map_err(|e| e.to_string())?;
-        say(format!("wrote {}\n", path.display()));
+        say(format!("wrote {}\n", path.display()))?;
     }
     if let Some(path) = &args.json {
         write_json(&rollout, path, |line| say(line + "\n"))?;
@@ -439,15 +462,13 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
 fn write_json(
     rollout: &impl serde::Serialize,
     path: &str,
-    say: impl Fn(String),
+    say: impl Fn(String) -> Result<(), String>,
 ) -> Result<(), String> {
     let text = serde_json::to_string_pretty(rollout).map_err(|e| e.to_string())?;
     if path == "-" {
-        let mut out = std::io::stdout().lock();
-        writeln!(out, "{text}").map_err(|e| e.to_string())
+        print_out(&(text + "\n"))
     } else {
         std::fs::write(path, text + "\n").map_err(|e| format!("cannot write {path}: {e}"))?;
-        say(format!("wrote {path}"));
-        Ok(())
+        say(format!("wrote {path}"))
     }
 }

@@ -73,9 +73,7 @@ impl WeightSpec {
                 w.len()
             ));
         }
-        if w.iter().all(|x| *x == 0.0) {
-            return Err("the weights are all zero".into());
-        }
+        crate::task::check_weights(&w)?;
         Ok((w, name))
     }
 }

@@ -253,6 +253,7 @@ pub struct PlannerSettings {
     /// Learning rate.
     pub learning_rate: f64,
     /// Initial controls `[acc, steer]`, each repeated over the horizon.
+    #[serde(deserialize_with = "exact::controls")]
     pub inits: Vec<[f64; 2]>,
     /// Also start from the previous plan, shifted.
     #[serde(default)]
@@ -281,6 +282,7 @@ pub struct Hypothesis {
     /// The robot's belief in it.
     pub probability: f64,
     /// Its controls from time 0; zero after the end.
+    #[serde(deserialize_with = "exact::controls")]
     pub plan: Vec<[f64; 2]>,
 }
 
@@ -293,12 +295,17 @@ pub struct AgentSpec {
     /// Its name (for reports).
     pub name: String,
     /// Its state at time 0, `[px, py, v, h]`.
+    #[serde(deserialize_with = "exact::array")]
     pub start: [f64; 4],
     /// Its friction in the true world (0: keeps its speed).
     #[serde(default)]
     pub friction: f64,
     /// Its known controls from time 0 (absent: constant velocity). Not with hypotheses.
-    #[serde(default, skip_serializing_if = "Option::is_none")]
+    #[serde(
+        default,
+        skip_serializing_if = "Option::is_none",
+        deserialize_with = "exact::some_controls"
+    )]
     pub plan: Option<Vec<[f64; 2]>>,
     /// Alternative behaviours with probabilities; every one is a car in the world and in
     /// the prediction until `reveal`.
@@ -392,12 +399,11 @@ impl Scenario {
 
     /// Parses and checks a scenario file's text.
     pub fn from_toml(text: &str) -> Result<Scenario, Error> {
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| Error::new(key_of(&e.to_string()), e.to_string().trim_end().to_owned()))?;
+        let de = toml::Deserializer::parse(text).map_err(|e| parse_error(text, &e))?;
         let s: Scenario = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let message = e.inner().to_string();
-            Error::new(field_path(&path, &message), message.trim_end().to_owned())
+            Error::new(field_path(&path, &message), capped(&message))
         })?;
         s.validate()?;
         Ok(s)
@@ -426,6 +432,17 @@ impl Scenario {
             collision_dx: m.collision_dx as f32,
             collision_dy: m.collision_dy as f32,
         }
+    }
+
+    /// Checks a robot start given outside the file (`host-sim run --start`) as the
+    /// file's start means are checked: every component finite and within ±1e6, and the
+    /// speed within the range friction allows ([`max_speed`]). The error names the
+    /// component (`px`, `py`, `v`, `h`).
+    pub fn check_start(&self, start: &[f32; 4]) -> Result<(), Error> {
+        for (name, x) in ["px", "py", "v", "h"].iter().zip(start) {
+            finite_in(name, f64::from(*x), -1e6, 1e6)?;
+        }
+        speed("v", f64::from(start[2]), self.robot.friction, &self.model)
     }
 
     /// The number of features, `lanes + 4`.
@@ -479,9 +496,12 @@ impl Scenario {
                 format!("must be 1 to 10000, got {}", self.steps),
             ));
         }
-        weights("true_weights", &self.true_weights, self.num_features())?;
+        // The true cost weighs features that are all at least 0: with weights of at least
+        // 0 it is a cost (at least 0), as a result file's fitness must be. A surrogate
+        // (the paper's, a tuner's) may have any sign.
+        weights("true_weights", &self.true_weights, self.num_features(), 0.0)?;
         if let Some(w) = &self.paper_weights {
-            weights("paper_weights", w, self.num_features())?;
+            weights("paper_weights", w, self.num_features(), -1e6)?;
         }
         finite_in("robot.friction", self.robot.friction, 0.0, 100.0)?;
         let m = &self.model;
@@ -493,10 +513,12 @@ impl Scenario {
         positive("model.lane_width", m.lane_width, 10.0)?;
         positive("model.collision_dx", m.collision_dx, 10.0)?;
         positive("model.collision_dy", m.collision_dy, 10.0)?;
+        friction("robot.friction", self.robot.friction, m)?;
         let st = &self.robot.start;
         for (name, d) in [("px", st.px), ("py", st.py), ("v", st.v), ("h", st.h)] {
             dist(&format!("robot.start.{name}"), &d)?;
         }
+        start_speed("robot.start.v", &st.v, self.robot.friction, m)?;
         let p = &self.planner;
         if !crate::world::HORIZONS.contains(&p.horizon) {
             return Err(Error::new(
@@ -571,6 +593,9 @@ impl Scenario {
                 finite_in(&format!("cars[{i}].start[{k}]"), *x, -1e6, 1e6)?;
             }
             finite_in(&f("friction"), car.friction, 0.0, 100.0)?;
+            friction(&f("friction"), car.friction, m)?;
+            let v = car.start[2];
+            speed(&format!("cars[{i}].start[2]"), v, car.friction, m)?;
             if let Some(plan) = &car.plan {
                 controls(&f("plan"), plan)?;
                 if !car.hypotheses.is_empty() {
@@ -631,9 +656,81 @@ impl Scenario {
     }
 }
 
-/// The name a parser message quotes in backticks (`missing field `steps``).
-fn key_of(message: &str) -> String {
-    message.split('`').nth(1).unwrap_or("").to_owned()
+/// The most characters of an error message that are echoed (the TOML parser quotes
+/// the offending line, which a hostile file can make 200 KB long).
+pub const MAX_MESSAGE: usize = 1000;
+/// The most characters of one line of an error message that are echoed.
+pub const MAX_MESSAGE_LINE: usize = 160;
+
+/// `message` without trailing white space, each line cut to [`MAX_MESSAGE_LINE`]
+/// characters and the whole to [`MAX_MESSAGE`], a cut marked with `…`.
+pub fn capped(message: &str) -> String {
+    let mut out = String::new();
+    for line in message.trim_end().lines() {
+        if !out.is_empty() {
+            out.push('\n');
+        }
+        if line.chars().count() > MAX_MESSAGE_LINE {
+            out.extend(line.chars().take(MAX_MESSAGE_LINE));
+            out.push('…');
+        } else {
+            out.push_str(line);
+        }
+        if out.chars().count() > MAX_MESSAGE {
+            out = out.chars().take(MAX_MESSAGE).collect();
+            out.push('…');
+            break;
+        }
+    }
+    out
+}
+
+/// A TOML syntax error: its message (capped) and, for its field, the key of the line it
+/// is on (after the line's `[table]` header), never a value the message quotes.
+pub fn parse_error(text: &str, e: &toml::de::Error) -> Error {
+    let field = e
+        .span()
+        .map(|span| key_at(text, span.start))
+        .unwrap_or_default();
+    Error::new(field, capped(&e.to_string()))
+}
+
+/// The dotted key of the TOML line holding byte `at` (`steps`, `robot.friction`), or
+/// empty where the line has no plain `key =` (a header, a value spread over lines).
+fn key_at(text: &str, at: usize) -> String {
+    let at = at.min(text.len());
+    let start = text[..at].rfind('\n').map_or(0, |i| i + 1);
+    let line = text[start..].lines().next().unwrap_or("");
+    let is_key = |k: &str| {
+        !k.is_empty()
+            && k.split('.').all(|part| {
+                let p = part.trim();
+                !p.is_empty()
+                    && p.chars()
+                        .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+            })
+    };
+    let dotted = |k: &str| k.split('.').map(str::trim).collect::<Vec<_>>().join(".");
+    let Some((key, _)) = line.split_once('=') else {
+        return String::new();
+    };
+    let key = key.trim();
+    if !is_key(key) {
+        return String::new();
+    }
+    // The table the line is in: the last header above it.
+    let table = text[..start]
+        .lines()
+        .rev()
+        .map(str::trim)
+        .find(|l| l.starts_with('['))
+        .map(|h| h.trim_matches(|c| c == '[' || c == ']').trim())
+        .filter(|h| is_key(h))
+        .map(dotted);
+    match table {
+        Some(t) => format!("{t}.{}", dotted(key)),
+        None => dotted(key),
+    }
 }
 
 /// The full path of the field a deserialization error is about: the path where it
@@ -669,6 +766,31 @@ pub(crate) fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), Err
     Ok(())
 }
 
+/// A weight the planner can use as given: its `f32` rounding is finite and, unless it
+/// is 0, a normal number. A weight beyond `f32::MAX` (3.4e38) would become infinite and
+/// one below `f32::MIN_POSITIVE` (1.2e-38) zero or subnormal in `f32` (subnormals
+/// lose precision and flush to zero on FPUs in flush-to-zero mode): either makes the
+/// planner refuse or silently drops the weight, so both are refused where weights are
+/// read.
+pub fn f32_weight(x: f64) -> Result<(), String> {
+    let y = x as f32;
+    if !x.is_finite() || !y.is_finite() {
+        return Err(format!(
+            "{x:e} is not a finite f32 (an f32 weight is at most {:e} in magnitude)",
+            f32::MAX
+        ));
+    }
+    if x != 0.0 && !y.is_normal() {
+        return Err(format!(
+            "{x:e} becomes {} in f32 (a nonzero weight must be at least {:e} in magnitude; \
+             write 0 for none)",
+            if y == 0.0 { "zero" } else { "subnormal" },
+            f32::MIN_POSITIVE
+        ));
+    }
+    Ok(())
+}
+
 /// `x` finite, above 0 and at most `hi`.
 fn positive(field: &str, x: f64, hi: f64) -> Result<(), Error> {
     if !x.is_finite() {
@@ -697,7 +819,90 @@ fn negative(field: &str, x: f64, lo: f64) -> Result<(), Error> {
     Ok(())
 }
 
-fn weights(field: &str, w: &[f64], n: usize) -> Result<(), Error> {
+/// The largest friction `mu` the model's step treats physically: `1 / (4 dt² acc_max)`
+/// (6.25 for the paper's constants).
+///
+/// One step moves the speed by `dt (acc - mu v²)`. Below the terminal speed
+/// `sqrt(acc_max / mu)` this map of `v` is increasing exactly when `2 dt mu v <= 1`:
+/// friction slows a car but never overshoots, reverses it or swings it around the
+/// terminal speed. At the terminal speed that is `4 mu dt² acc_max <= 1`. Beyond it
+/// (from `1 / (dt² acc_max)` = 25 for the paper's constants) the terminal speed is not
+/// even stable and the rollout diverges: with `robot.friction = 30` the speed runs to
+/// `-inf` and the true cost is NaN.
+pub fn max_friction(m: &ModelSettings) -> f64 {
+    round9(1.0 / (4.0 * m.dt * m.dt * m.acc_max))
+}
+
+/// `x` to 9 significant digits (so that the bounds of the paper's constants are 6.25 and
+/// 25, not 6.249999999999999 after `0.1 * 0.1`).
+fn round9(x: f64) -> f64 {
+    if !x.is_finite() || x == 0.0 {
+        return x;
+    }
+    format!("{x:.8e}").parse().unwrap_or(x)
+}
+
+/// The largest speed a car with friction `mu` may start with: `1 / (2 dt mu)` (where
+/// friction's step is still increasing in the speed, see [`max_friction`]; infinite
+/// without friction).
+pub fn max_speed(m: &ModelSettings, mu: f64) -> f64 {
+    if mu > 0.0 {
+        round9(1.0 / (2.0 * m.dt * mu))
+    } else {
+        f64::INFINITY
+    }
+}
+
+/// `mu` at most [`max_friction`] of `m`.
+fn friction(field: &str, mu: f64, m: &ModelSettings) -> Result<(), Error> {
+    let max = max_friction(m);
+    if mu > max {
+        return Err(Error::new(
+            field,
+            format!(
+                "must be at most 1 / (4 dt² acc_max) = {max} with model.dt = {} and \
+                 model.acc_max = {} (above it one step of friction overshoots and the \
+                 rollout can diverge), got {mu}",
+                m.dt, m.acc_max
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// A start speed `v` of a car with friction `mu`: with friction, between 0 (the
+/// model's `mu v²` brakes forward motion only) and [`max_speed`].
+fn speed(field: &str, v: f64, mu: f64, m: &ModelSettings) -> Result<(), Error> {
+    if mu <= 0.0 {
+        return Ok(());
+    }
+    let max = max_speed(m, mu);
+    if !(0.0..=max).contains(&v) {
+        return Err(Error::new(
+            field,
+            format!(
+                "with friction {mu} a start speed must be between 0 and 1 / (2 dt friction) \
+                 = {max} (beyond, friction reverses the car and the rollout diverges), got {v}"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Every speed the start distribution `d` can give (its mean; with a spread, its
+/// truncation bounds too) within [`speed`]'s range.
+fn start_speed(field: &str, d: &Dist, mu: f64, m: &ModelSettings) -> Result<(), Error> {
+    speed(&format!("{field}.mean"), d.mean, mu, m)?;
+    if d.std > 0.0 {
+        speed(&format!("{field}.min"), d.min, mu, m)?;
+        speed(&format!("{field}.max"), d.max, mu, m)?;
+    }
+    Ok(())
+}
+
+/// A weight vector of `n` finite weights of at least `lo` (and at most 1e6), each one
+/// an `f32` weight ([`f32_weight`]), not all zero.
+fn weights(field: &str, w: &[f64], n: usize, lo: f64) -> Result<(), Error> {
     if w.len() != n {
         return Err(Error::new(
             field,
@@ -708,7 +913,9 @@ fn weights(field: &str, w: &[f64], n: usize) -> Result<(), Error> {
         ));
     }
     for (i, x) in w.iter().enumerate() {
-        finite_in(&format!("{field}[{i}]"), *x, -1e6, 1e6)?;
+        let f = format!("{field}[{i}]");
+        finite_in(&f, *x, lo, 1e6)?;
+        f32_weight(*x).map_err(|e| Error::new(&f, e))?;
     }
     if w.iter().all(|x| *x == 0.0) {
         return Err(Error::new(field, "must not all be zero"));
@@ -738,6 +945,67 @@ fn dist(field: &str, d: &Dist) -> Result<(), Error> {
         ));
     }
     Ok(())
+}
+
+/// Fixed-length lists of a scenario file (`cars[].start`, plans, `planner.inits`):
+/// exactly as many numbers as the type holds. (Read as serde's arrays, the toml crate
+/// drops the entries beyond the length: `start = [0, 0, 0, 0, 99]` was read as four.)
+mod exact {
+    use serde::de::{Deserializer, Error as _, SeqAccess, Visitor};
+    use serde::Deserialize;
+    use std::fmt;
+
+    /// `N` numbers, no more and no fewer.
+    pub struct Exact<const N: usize>(pub [f64; N]);
+
+    struct ExactVisitor<const N: usize>;
+
+    impl<'de, const N: usize> Visitor<'de> for ExactVisitor<N> {
+        type Value = Exact<N>;
+
+        fn expecting(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+            write!(f, "a list of exactly {N} numbers")
+        }
+
+        fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Exact<N>, A::Error> {
+            let mut out = [0.0; N];
+            let mut n = 0usize;
+            while let Some(x) = seq.next_element::<f64>()? {
+                if let Some(slot) = out.get_mut(n) {
+                    *slot = x;
+                }
+                n += 1;
+            }
+            if n != N {
+                return Err(A::Error::invalid_length(n, &self));
+            }
+            Ok(Exact(out))
+        }
+    }
+
+    impl<'de, const N: usize> Deserialize<'de> for Exact<N> {
+        fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+            d.deserialize_seq(ExactVisitor::<N>)
+        }
+    }
+
+    /// `[f64; N]` from a list of exactly `N` numbers.
+    pub fn array<'de, D: Deserializer<'de>, const N: usize>(d: D) -> Result<[f64; N], D::Error> {
+        Exact::<N>::deserialize(d).map(|e| e.0)
+    }
+
+    /// Controls `[acc, steer]`, each exactly two numbers.
+    pub fn controls<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<[f64; 2]>, D::Error> {
+        let v: Vec<Exact<2>> = Vec::deserialize(d)?;
+        Ok(v.into_iter().map(|e| e.0).collect())
+    }
+
+    /// [`controls`] of an optional field (present: `Some`).
+    pub fn some_controls<'de, D: Deserializer<'de>>(
+        d: D,
+    ) -> Result<Option<Vec<[f64; 2]>>, D::Error> {
+        controls(d).map(Some)
+    }
 }
 
 fn controls(field: &str, plan: &[[f64; 2]]) -> Result<(), Error> {

@@ -247,6 +247,10 @@ pub trait Task: Send + Sync {
         if !start.iter().all(|x| x.is_finite()) {
             return Err("every entry of the start must be a finite f32".into());
         }
+        // The bound a scenario file puts on its start means.
+        if let Some((n, x)) = names.iter().zip(start).find(|(_, x)| x.abs() > 1e6) {
+            return Err(format!("{n} = {x} is beyond ±1e6"));
+        }
         Ok(())
     }
 }
@@ -471,12 +475,15 @@ fn f32_finite(field: &str, x: f64) -> Result<(), FieldError> {
 impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
     /// Parses and checks a scenario file's text for plant `S`.
     pub fn from_toml<S: PlantSpec<Params = P>>(text: &str) -> Result<Self, FieldError> {
-        let de = toml::Deserializer::parse(text)
-            .map_err(|e| FieldError::new("", e.to_string().trim_end().to_owned()))?;
+        let de =
+            toml::Deserializer::parse(text).map_err(|e| crate::scenario::parse_error(text, &e))?;
         let f: PlantFile<P> = serde_path_to_error::deserialize(de).map_err(|e| {
             let path = e.path().to_string();
             let message = e.inner().to_string();
-            FieldError::new(field_path(&path, &message), message.trim_end().to_owned())
+            FieldError::new(
+                field_path(&path, &message),
+                crate::scenario::capped(&message),
+            )
         })?;
         f.validate::<S>()?;
         Ok(f)
@@ -513,6 +520,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
                 ));
             }
             finite_in(&field, *w, 0.0, 1e6)?;
+            crate::scenario::f32_weight(*w).map_err(|e| FieldError::new(&field, e))?;
         }
         if self.true_weights().iter().all(|w| *w == 0.0) {
             return Err(FieldError::new(
@@ -961,14 +969,16 @@ impl Registry {
     }
 }
 
-/// The normalized weights' `f32` rounding is what the planner uses: the same check as
-/// the planner's (`NonFiniteWeights`, `ZeroWeights`), at parse time.
+/// Surrogate weights (`--weights`, a result file's) as the planner gets them, checked at
+/// parse time: each one an `f32` weight ([`crate::scenario::f32_weight`]: finite in
+/// `f32`, and 0 or a normal `f32`), not all zero. They may have any sign; only a
+/// scenario's true weights must be at least 0.
 pub fn check_weights(weights: &[f64]) -> Result<(), String> {
-    if weights.iter().any(|w| !(*w as f32).is_finite()) {
-        return Err("every weight must be a finite f32 (within ±3.4e38)".into());
+    for (i, w) in weights.iter().enumerate() {
+        crate::scenario::f32_weight(*w).map_err(|e| format!("weight {i}: {e}"))?;
     }
-    if weights.iter().all(|w| (*w as f32) == 0.0) {
-        return Err("the weights are all zero (in f32)".into());
+    if weights.iter().all(|w| *w == 0.0) {
+        return Err("the weights are all zero".into());
     }
     Ok(())
 }

@@ -436,12 +436,21 @@ fn run_with(run: &Run<'_>, observer: Observer<'_>) -> Result<Rollout, RunError> 
             "a terminal cost with f64 math".into(),
         ));
     }
-    dispatch(PlannerSizes::of(sc, run.math), Simulation { run, observer }).map_err(|e| {
-        RunError::Unsupported(match e {
-            NotBuilt::Agents(n) => format!("{n} cars"),
-            other => other.to_string(),
-        })
-    })
+    let rollout =
+        dispatch(PlannerSizes::of(sc, run.math), Simulation { run, observer }).map_err(|e| {
+            RunError::Unsupported(match e {
+                NotBuilt::Agents(n) => format!("{n} cars"),
+                other => other.to_string(),
+            })
+        })?;
+    // A non-finite true cost is an error, never a number (as for any plant's rollout).
+    if let Some(o) = rollout.outcomes.iter().find(|o| !o.true_cost.is_finite()) {
+        return Err(RunError::Diverged(format!(
+            "the true cost of outcome {} is {}",
+            o.name, o.true_cost
+        )));
+    }
+    Ok(rollout)
 }
 
 /// A rollout as a [`PlannerVisitor`]: [`simulate_observed`] at the dispatched sizes.
