@@ -11,8 +11,39 @@
 //!   feature order) and `pub const <S>_FEATURES: [&str; F]` (the feature names), and a
 //!   C header with `#define OCD_<S>_LEN F`, one `#define OCD_<S>_<FEATURE> i` per
 //!   feature and `static const float OCD_<S>[OCD_<S>_LEN]`, written where the caller
-//!   says (there are no default paths). Two names that give the same constant are
-//!   refused.
+//!   says (there are no default paths).
+//!
+//! # Names
+//!
+//! A scenario, plant or feature name that goes into the generated files must be a
+//! [`check_name`] name: 1 to 64 characters of ASCII letters, digits, `-`, `_` and `.`,
+//! starting with a letter. Nothing else reaches a comment or a string (no `*/`, no
+//! line break, no quote). Two names that give the same constant ([`const_name`]: `my-s`
+//! and `my_s` both give `MY_S`, `a` and `a-len` both give `OCD_A_LEN`) are refused with
+//! a message naming both, for the car's results as for any plant's.
+//!
+//! # Writing the pair
+//!
+//! [`write`] writes the Rust module `R` and the header `H` as a pair, through
+//! temporary files `R.tmp` and `H.tmp` beside them, in a fixed order: `R.tmp` written
+//! and flushed to disk, `H.tmp` written and flushed, `R.tmp` renamed to `R`, `H.tmp`
+//! renamed to `H` (the folders flushed after each rename). Killed at any moment, the
+//! files are in one of three states:
+//!
+//! 1. the old pair, and possibly `R.tmp` and/or `H.tmp` (killed before the first
+//!    rename): neither file changed;
+//! 2. the new `R` with the old `H`, and `H.tmp` complete with no `R.tmp` beside it
+//!    (killed between the two renames);
+//! 3. the new pair (killed after the second rename).
+//!
+//! The next [`write`] to the same paths first repairs ([`recover`]): `H.tmp` without
+//! `R.tmp` is state 2, and is completed by renaming `H.tmp` to `H` (it was flushed
+//! before the first rename); any other temporary file is an interrupted write and is
+//! removed. So after a kill and the next bake's recovery, or after any bake that
+//! returns, the pair is both new or both old, and no `.tmp` is left. [`pending`] tells
+//! whether a pair needs that repair; the kill points ([`crate::search::kill_point`])
+//! are halfway through and after each temporary file and between and after the
+//! renames.
 
 use crate::result::SearchResult;
 use host_sim::scenario::Scenario;
@@ -51,9 +82,33 @@ fn check_comment_text(what: &str, text: &str) -> Result<(), String> {
     Ok(())
 }
 
+/// The longest name that goes into the generated files.
+pub const MAX_NAME: usize = 64;
+
+/// A name that goes into the generated files as a constant (through [`const_name`])
+/// and into their comments and strings: 1 to [`MAX_NAME`] characters of ASCII
+/// letters, digits, `-`, `_` and `.`, the first a letter. `what` says which name it is
+/// (`scenario`, `plant`, `feature`) for the error.
+pub fn check_name(what: &str, name: &str) -> Result<(), String> {
+    let ok = (1..=MAX_NAME).contains(&name.len())
+        && name.starts_with(|c: char| c.is_ascii_alphabetic())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} name {name:?} cannot be baked: a name is 1 to {MAX_NAME} ASCII letters, \
+             digits, `-`, `_` and `.`, starting with a letter"
+        ))
+    }
+}
+
 /// Reads and checks the result files: each must be a tuner result whose weight count
 /// matches its scenario's features, no scenario may appear twice, the car's results
-/// and other plants' are baked separately, and no two names may give the same constant.
+/// and other plants' are baked separately, every name is a [`check_name`] name, and no
+/// two names may give the same constant.
 pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
     if paths.is_empty() {
         return Err("bake needs at least one result file".into());
@@ -62,6 +117,15 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
     for path in paths {
         let result = SearchResult::read(path).map_err(|e| e.to_string())?;
         check_comment_text("the result file", &path.display().to_string())?;
+        check_name("scenario", &result.scenario).map_err(|e| format!("{}: {e}", path.display()))?;
+        check_name("plant", &result.plant).map_err(|e| format!("{}: {e}", path.display()))?;
+        for f in &result.feature_names {
+            check_name("feature", f).map_err(|e| format!("{}: {e}", path.display()))?;
+        }
+        if let Some(w) = result.best.as_ref().map(|b| &b.weights) {
+            host_sim::task::check_weights(w)
+                .map_err(|e| format!("{}: best.weights: {e}", path.display()))?;
+        }
         if out.iter().any(|b| b.result.scenario == result.scenario) {
             return Err(format!("scenario {} is given twice", result.scenario));
         }
@@ -120,9 +184,7 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
             lanes: Some(scenario.lanes),
         });
     }
-    if !out[0].result.is_car() {
-        generic_names(&out)?;
-    }
+    generic_names(&out)?;
     Ok(out)
 }
 
@@ -152,8 +214,11 @@ fn load_plant(path: &Path, result: SearchResult) -> Result<Baked, String> {
     })
 }
 
-/// The constant names of other plants' results, each with what it names: refuses two
-/// names that give the same constant (in the Rust module or in the C header).
+/// The constant names of the results, each with what it names: refuses two names that
+/// give the same constant (in the Rust module or in the C header). The car's results
+/// have no `_FEATURES` constant and no per-feature defines (their feature indices are
+/// the `OCD_<L>LANES_*` enums, which start with a digit after `OCD_` and so meet no
+/// scenario's constant).
 fn generic_names(baked: &[Baked]) -> Result<(), String> {
     fn claim(map: &mut BTreeMap<String, String>, name: String, what: String) -> Result<(), String> {
         match map.get(&name) {
@@ -173,16 +238,19 @@ fn generic_names(baked: &[Baked]) -> Result<(), String> {
         let s = const_name(&r.scenario);
         let scenario = format!("scenario `{}`", r.scenario);
         claim(&mut rust, s.clone(), scenario.clone())?;
-        claim(
-            &mut rust,
-            format!("{s}_FEATURES"),
-            format!("the feature names of {scenario}"),
-        )?;
         claim(&mut c, format!("OCD_{s}"), scenario.clone())?;
         claim(
             &mut c,
             format!("OCD_{s}_LEN"),
             format!("the length of {scenario}"),
+        )?;
+        if b.lanes.is_some() {
+            continue;
+        }
+        claim(
+            &mut rust,
+            format!("{s}_FEATURES"),
+            format!("the feature names of {scenario}"),
         )?;
         for f in &r.feature_names {
             claim(
@@ -493,16 +561,112 @@ pub fn outputs(
     }
 }
 
-/// Writes the Rust module and the C header of `baked` to `rust` and `header`
-/// (atomically, creating their folders).
+/// `path` with `.tmp` appended: the temporary file it is written through.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".tmp");
+    PathBuf::from(s)
+}
+
+/// Whether the pair `rust`, `header` is not as a finished bake leaves it: a temporary
+/// file of either exists (see the module docs, "Writing the pair"; [`recover`] repairs
+/// it).
+pub fn pending(rust: &Path, header: &Path) -> bool {
+    [rust, header]
+        .iter()
+        .any(|p| temp_path(p).symlink_metadata().is_ok())
+}
+
+/// What [`recover`] did.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Recovery {
+    /// No temporary file: nothing to do.
+    Clean,
+    /// A bake killed between its renames was completed (`H.tmp` renamed to `H`).
+    Completed,
+    /// Temporary files of a bake killed before its first rename were removed (the old
+    /// pair stands).
+    Discarded,
+}
+
+/// Repairs the pair `rust`, `header` after a bake that was killed (module docs,
+/// "Writing the pair"): `H.tmp` without `R.tmp` is completed, any other temporary file
+/// removed.
+pub fn recover(rust: &Path, header: &Path) -> Result<Recovery, String> {
+    let (rt, ht) = (temp_path(rust), temp_path(header));
+    let exists = |p: &Path| p.symlink_metadata().is_ok();
+    let io = |p: &Path, e: std::io::Error| format!("{}: {e}", p.display());
+    match (exists(&rt), exists(&ht)) {
+        (false, false) => Ok(Recovery::Clean),
+        (false, true) => {
+            std::fs::rename(&ht, header).map_err(|e| io(&ht, e))?;
+            sync_dir(header)?;
+            Ok(Recovery::Completed)
+        }
+        (r, h) => {
+            if r {
+                std::fs::remove_file(&rt).map_err(|e| io(&rt, e))?;
+            }
+            if h {
+                std::fs::remove_file(&ht).map_err(|e| io(&ht, e))?;
+            }
+            Ok(Recovery::Discarded)
+        }
+    }
+}
+
+/// Flushes the folder of `path` (so that a rename in it is on disk).
+fn sync_dir(path: &Path) -> Result<(), String> {
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    std::fs::File::open(dir)
+        .and_then(|f| f.sync_all())
+        .map_err(|e| format!("{}: {e}", dir.display()))
+}
+
+/// Writes `text` to `path.tmp` and flushes it to disk, with kill points halfway and
+/// after.
+fn write_temp(path: &Path, text: &str) -> Result<(), String> {
+    use std::io::Write as _;
+    let tmp = temp_path(path);
+    let io = |e: std::io::Error| format!("{}: {e}", tmp.display());
+    let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    let (first, second) = text.as_bytes().split_at(text.len() / 2);
+    f.write_all(first).map_err(io)?;
+    crate::search::kill_point(&|| format!("bake: halfway through writing {}", tmp.display()));
+    f.write_all(second).map_err(io)?;
+    f.sync_all().map_err(io)?;
+    crate::search::kill_point(&|| format!("bake: after writing {}", tmp.display()));
+    Ok(())
+}
+
+/// Writes the Rust module and the C header of `baked` to `rust` and `header` as a
+/// pair (module docs, "Writing the pair": first repairing what a killed bake left,
+/// then both temporary files, then the renames), creating their folders.
 pub fn write(baked: &[Baked], rust: &Path, header: &Path) -> Result<(), String> {
     let (rust_text, header_text) = generate(baked);
-    for (path, text) in [(rust, rust_text), (header, header_text)] {
+    if rust == header {
+        return Err(format!(
+            "the Rust module and the header would both be {}",
+            rust.display()
+        ));
+    }
+    for path in [rust, header] {
         if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty()) {
             std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
         }
-        crate::search::write_atomically(path, &text).map_err(|e| e.to_string())?;
     }
+    recover(rust, header)?;
+    write_temp(rust, &rust_text)?;
+    write_temp(header, &header_text)?;
+    std::fs::rename(temp_path(rust), rust).map_err(|e| format!("{}: {e}", rust.display()))?;
+    sync_dir(rust)?;
+    crate::search::kill_point(&|| "bake: between the two renames".to_owned());
+    std::fs::rename(temp_path(header), header).map_err(|e| format!("{}: {e}", header.display()))?;
+    sync_dir(header)?;
+    crate::search::kill_point(&|| "bake: after both renames".to_owned());
     Ok(())
 }
 
