@@ -298,7 +298,7 @@ impl Problem {
         let mut r = TaskRun::new(weights, start);
         r.math = self.math;
         r.wind_seed = wind_seed;
-        Ok(self.task.rollout(&r).map_err(Error::Run)?.true_cost)
+        diverged_as_worst(self.task.rollout(&r).map(|r| r.true_cost), weights, j)
     }
 
     /// A rollout with a terminal cost: the car's own path ([`host_sim::world::run`]),
@@ -325,7 +325,7 @@ impl Problem {
         r.math = self.math;
         r.wind = wind.as_deref();
         r.terminal = Some(terminal as &(dyn TerminalCost<f32> + Sync));
-        Ok(run(&r).map_err(Error::Run)?.true_cost)
+        diverged_as_worst(run(&r).map(|r| r.true_cost), weights, 0)
     }
 
     /// The fitness of each candidate: the mean true cost over the starts. Rollouts run
@@ -343,6 +343,36 @@ impl Problem {
             .map(|c| c.iter().sum::<f64>() / n as f64)
             .collect())
     }
+}
+
+/// The fitness recorded for a rollout that diverged (its true cost is not finite,
+/// [`host_sim::world::RunError::Diverged`]): finite, so that a result or checkpoint
+/// never holds `null`, far above any cost of a rollout that stays on the road, and
+/// below the result file's bound of 1e9 (so the candidate ranks last and the file
+/// still reads).
+pub const DIVERGED_FITNESS: f64 = 1e8;
+
+/// A rollout's true cost, or [`DIVERGED_FITNESS`] with a warning on standard error
+/// for a rollout that diverged; other errors stay errors.
+fn diverged_as_worst(
+    cost: Result<f64, host_sim::world::RunError>,
+    weights: &[f64],
+    start: usize,
+) -> Result<f64, Error> {
+    match cost {
+        Ok(c) if c.is_finite() => Ok(c),
+        Ok(c) => Ok(warn_diverged(&format!("true cost {c}"), weights, start)),
+        Err(host_sim::world::RunError::Diverged(m)) => Ok(warn_diverged(&m, weights, start)),
+        Err(e) => Err(Error::Run(e)),
+    }
+}
+
+fn warn_diverged(what: &str, weights: &[f64], start: usize) -> f64 {
+    eprintln!(
+        "warning: the rollout of weights {weights:?} from start {start} diverged ({what}); \
+         recorded as fitness {DIVERGED_FITNESS:e}"
+    );
+    DIVERGED_FITNESS
 }
 
 /// `w / |w|` (the weights every candidate is evaluated with).
@@ -417,10 +447,30 @@ fn read_checkpoint(settings: &Settings, path: &Path) -> Result<Checkpoint, Error
     if &cp.result.settings != settings {
         return Err(Error::Checkpoint(
             path.to_owned(),
-            "it belongs to a search with other settings (scenario, method, budget, inits, seed, wind, math, sigma0 or ipop differ)".into(),
+            format!(
+                "it belongs to a search with other settings: {}",
+                settings_diff(&cp.result.settings, settings)
+            ),
         ));
     }
     Ok(cp)
+}
+
+/// The settings that differ, as `budget: 85 in the checkpoint, 90 now; seed: ...`.
+fn settings_diff(checkpoint: &Settings, now: &Settings) -> String {
+    let (a, b) = (serde_json::to_value(checkpoint), serde_json::to_value(now));
+    let (Ok(serde_json::Value::Object(a)), Ok(serde_json::Value::Object(b))) = (a, b) else {
+        return "(they cannot be compared)".into();
+    };
+    let differ: Vec<String> = a
+        .iter()
+        .filter(|(k, v)| b.get(k.as_str()) != Some(v))
+        .map(|(k, v)| {
+            let now = b.get(k.as_str()).map_or("none".into(), |x| x.to_string());
+            format!("{k}: {v} in the checkpoint, {now} now")
+        })
+        .collect();
+    differ.join("; ")
 }
 
 /// The checkpoint file of a result file: `<out>.checkpoint`.
@@ -524,6 +574,12 @@ impl Search {
         settings.validate()?;
         let true_w = normalize(&problem.task.true_weights());
         let baseline = problem.fitness(std::slice::from_ref(&true_w))?[0];
+        if baseline >= DIVERGED_FITNESS {
+            return Err(Error::Settings(format!(
+                "the true weights' rollouts of scenario {} diverge: nothing to compare with",
+                problem.task.name()
+            )));
+        }
         let optimizer = match settings.method {
             Method::Cmaes => {
                 let mut s = cmaes::Settings::new(settings.sigma0);
