@@ -27,6 +27,7 @@ use crate::search::{
     checkpoint_path, kill_point, write_atomically, Method, Problem, Progress, Search, Settings,
 };
 use clap::{Parser, Subcommand};
+use host_sim::cli::print_out;
 use host_sim::task::Registry;
 use host_sim::world::MathChoice;
 use std::ffi::OsString;
@@ -133,8 +134,10 @@ pub fn main(registry: Registry) -> ExitCode {
 
 /// The `tuner` command line over the plants of `registry` on `args` (the first is the
 /// program's name): runs the command, prints an error as `tuner: <message>` and returns
-/// the exit code: 0, 1 for a failure, 2 for a usage error (printed by clap; `--help`
-/// and `--version` print and return 0).
+/// the exit code: 0, 1 for a failure (a standard output that cannot be written
+/// included), 2 for a usage error (printed by clap; `--help` and `--version` print and
+/// return 0). A closed standard output (`tuner ... | head -1`) ends the command quietly
+/// with 0 ([`host_sim::cli::exit_code`]).
 pub fn run<I, T>(registry: &Registry, args: I) -> ExitCode
 where
     I: IntoIterator<Item = T>,
@@ -147,13 +150,7 @@ where
             return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
         }
     };
-    match execute(registry, cli) {
-        Ok(()) => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("tuner: {e}");
-            ExitCode::FAILURE
-        }
-    }
+    host_sim::cli::exit_code("tuner", execute(registry, cli))
 }
 
 fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
@@ -167,9 +164,9 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             };
             let report = crate::reproduce::run_all(plan, quick)?;
             let files = crate::reproduce::write(&report, &out)?;
-            print!("{}", crate::reproduce::markdown(&report));
+            print_out(&crate::reproduce::markdown(&report))?;
             for f in files {
-                println!("wrote {}", f.display());
+                print_out(&format!("wrote {}\n", f.display()))?;
             }
             Ok(())
         }
@@ -182,15 +179,18 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             let (rust, header) = crate::bake::outputs(&baked, rust.as_deref(), header.as_deref())?;
             crate::bake::write(&baked, &rust, &header)?;
             for b in &baked {
-                println!(
-                    "{}: {} from {}",
+                print_out(&format!(
+                    "{}: {} from {}\n",
                     b.result.scenario,
                     trace_format::const_name(&b.result.scenario),
                     b.path
-                );
+                ))?;
             }
-            println!("wrote {} and {}", rust.display(), header.display());
-            Ok(())
+            print_out(&format!(
+                "wrote {} and {}\n",
+                rust.display(),
+                header.display()
+            ))
         }
     }
 }
@@ -239,7 +239,38 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
     Ok((s, problem))
 }
 
+/// Refuses an `--out` the result cannot be written to, before the search: a
+/// directory, a path in a missing or unwritable folder (tried by creating and removing
+/// the temporary file `<out>.tmp` the result is written through).
+fn check_out(out: &Path) -> Result<(), String> {
+    if out.is_dir() {
+        return Err(format!(
+            "--out {}: is a directory (the result file is JSON, e.g. {}/result.json)",
+            out.display(),
+            out.display()
+        ));
+    }
+    let mut tmp = out.as_os_str().to_owned();
+    tmp.push(".tmp");
+    let tmp = PathBuf::from(tmp);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&tmp)
+        .map_err(|e| {
+            format!(
+                "--out {}: cannot write {}: {e}",
+                out.display(),
+                tmp.display()
+            )
+        })?;
+    let _ = std::fs::remove_file(&tmp);
+    Ok(())
+}
+
 fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
+    check_out(&args.out)?;
     let (settings, problem) = settings(registry, &args)?;
     let checkpoint = checkpoint_path(&args.out);
     let search = if args.resume {
@@ -288,12 +319,14 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
     write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
-    print_summary(&result, &args.out);
-    Ok(())
+    print_summary(&result, &args.out)
 }
 
-fn print_summary(r: &SearchResult, out: &Path) {
-    println!(
+fn print_summary(r: &SearchResult, out: &Path) -> Result<(), String> {
+    use std::fmt::Write as _;
+    let mut s = String::new();
+    let _ = writeln!(
+        s,
         "scenario {}{}: {} with {} evaluations on {} start(s), seed {}{}",
         r.scenario,
         if r.is_car() {
@@ -307,11 +340,20 @@ fn print_summary(r: &SearchResult, out: &Path) {
         r.settings.seed,
         if r.settings.wind { ", wind" } else { "" }
     );
-    println!("true weights' fitness: {:.6}", r.baseline.fitness);
+    let _ = writeln!(s, "true weights' fitness: {:.6}", r.baseline.fitness);
     if let Some(b) = &r.best {
-        println!("best fitness found:    {:.6}", b.fitness);
-        if let Some(p) = r.reduction_percent() {
-            println!("reduction:             {p:.1} %");
+        let _ = writeln!(s, "best fitness found:    {:.6}", b.fitness);
+        match r.reduction_percent() {
+            Some(p) => {
+                let _ = writeln!(s, "reduction:             {p:.1} %");
+            }
+            None if !r.beat_baseline() => {
+                let _ = writeln!(
+                    s,
+                    "reduction:             none: no candidate beat the true weights"
+                );
+            }
+            None => {}
         }
         let w: Vec<String> = r
             .feature_names
@@ -319,7 +361,8 @@ fn print_summary(r: &SearchResult, out: &Path) {
             .zip(&b.weights)
             .map(|(n, w)| format!("{n} {w:.4}"))
             .collect();
-        println!("best weights:          {}", w.join(", "));
+        let _ = writeln!(s, "best weights:          {}", w.join(", "));
     }
-    println!("wrote {}", out.display());
+    let _ = writeln!(s, "wrote {}", out.display());
+    print_out(&s)
 }

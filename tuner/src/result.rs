@@ -140,10 +140,22 @@ impl SearchResult {
         is_car(&self.plant)
     }
 
-    /// The reduction of the best fitness against the baseline, in per cent.
+    /// The reduction of the best fitness against the baseline, in per cent: `None`
+    /// without a best, with a baseline of 0, or when no candidate beat the true weights
+    /// (a best at or above the baseline is no reduction; see [`Self::beat_baseline`]).
     pub fn reduction_percent(&self) -> Option<f64> {
         let b = self.best.as_ref()?;
-        (self.baseline.fitness > 0.0).then(|| 100.0 * (1.0 - b.fitness / self.baseline.fitness))
+        (self.beat_baseline() && self.baseline.fitness > 0.0)
+            .then(|| 100.0 * (1.0 - b.fitness / self.baseline.fitness))
+    }
+
+    /// Whether some candidate's fitness is below the true weights' (the true weights
+    /// themselves are not among the candidates; with `--budget 1` the one candidate is
+    /// usually worse).
+    pub fn beat_baseline(&self) -> bool {
+        self.best
+            .as_ref()
+            .is_some_and(|b| b.fitness < self.baseline.fitness)
     }
 
     /// The result as pretty JSON.
