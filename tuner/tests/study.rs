@@ -67,5 +67,26 @@ fn the_study_command_writes_its_tables_and_result_files() {
         .unwrap();
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--math"));
+    // An --out that is a file is refused before any search runs.
+    let file = dir.join("study.md");
+    let started = std::time::Instant::now();
+    let bad = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args([
+            "study",
+            "--scenario",
+            "finite-horizon",
+            "--budget",
+            "100000",
+            "--out",
+        ])
+        .arg(&file)
+        .output()
+        .unwrap();
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--out"));
+    assert!(
+        started.elapsed().as_secs() < 5,
+        "refused only after searching"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
