@@ -24,7 +24,8 @@
 
 use crate::result::SearchResult;
 use crate::search::{
-    checkpoint_path, kill_point, write_atomically, Method, Problem, Progress, Search, Settings,
+    checkpoint_path, kill_point, write_atomically, Method, OutputLock, Problem, Progress, Search,
+    Settings,
 };
 use clap::{Parser, Subcommand};
 use host_sim::task::Registry;
@@ -109,7 +110,9 @@ struct SearchArgs {
     /// IPOP restarts (population doubling) for CMA-ES.
     #[arg(long)]
     ipop: bool,
-    /// The result file to write (JSON). Its checkpoint is `<out>.checkpoint`.
+    /// The result file to write (JSON). Its checkpoint is `<out>.checkpoint`, and a
+    /// search holds the lock `<out>.lock` while it runs (a second search with the same
+    /// --out is refused).
     #[arg(long)]
     out: PathBuf,
     /// Continue the interrupted search whose checkpoint is `<out>.checkpoint`.
@@ -241,6 +244,9 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
 
 fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
     let (settings, problem) = settings(registry, &args)?;
+    // One search per output: the lock is held until the result is written and the
+    // checkpoint removed (and dies with the process if it is killed).
+    let lock = OutputLock::acquire(&args.out).map_err(|e| e.to_string())?;
     let checkpoint = checkpoint_path(&args.out);
     let search = if args.resume {
         if !checkpoint.exists() {
@@ -251,6 +257,9 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
         }
         let s = Search::resume_with_problem(settings, problem, &checkpoint)
             .map_err(|e| e.to_string())?;
+        for w in s.warnings() {
+            eprintln!("tuner: warning: {w}");
+        }
         eprintln!(
             "resuming {} after {} evaluations",
             checkpoint.display(),
@@ -288,6 +297,7 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
     write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
+    drop(lock);
     print_summary(&result, &args.out);
     Ok(())
 }

@@ -9,12 +9,65 @@
 //! A search is a pure function of its [`Settings`]: the start states, the wind, every
 //! candidate and so every fitness follow from the seed, the evaluation of a generation is
 //! spread over threads (rayon) but summed in a fixed order, so the result is the same
-//! bits whatever the number of threads. After every generation the whole state — the
-//! evaluations so far and the optimizer — is written to a checkpoint (a temporary file
-//! renamed over the old one, so a crash never leaves a torn file), and a resumed search
-//! ends with exactly the result of an uninterrupted one — from any checkpoint, including
-//! the one after a partial last generation (a budget that is not a multiple of the
-//! population), whose candidates the optimizer holds as asked but never told.
+//! bits whatever the number of threads. After every generation one record is appended to
+//! the search's checkpoint, a journal (below), and a resumed search ends with exactly the
+//! result of an uninterrupted one — from any checkpoint, including the one after a
+//! partial last generation (a budget that is not a multiple of the population), whose
+//! candidates the optimizer holds as asked but never told.
+//!
+//! # The checkpoint journal (format v2)
+//!
+//! `<out>.checkpoint` is UTF-8 text, one record per line, each line ending in `\n`:
+//!
+//! ```text
+//! ocd-mpc tuner journal v2 fnv1a64=<16 hex digits> <header JSON>
+//! fnv1a64=<16 hex digits> <generation 1 JSON>
+//! fnv1a64=<16 hex digits> <generation 2 JSON>
+//! ...
+//! ```
+//!
+//! The 16 lowercase hex digits are [`fnv1a64`] of the JSON after the space (exactly the
+//! bytes up to the newline). The **header** is written once, whole, atomically
+//! ([`write_atomically`]) when the search starts; it pins everything the fitness depends
+//! on: `format` ([`JOURNAL_FORMAT`]), `settings` (every [`Settings`] field, including
+//! the scenario as given, the math and the seed), `optimizer` (the method: `cmaes` or
+//! `random`), `scenario` (`name`, `toml`: the scenario's canonical text, [`Task::to_toml`],
+//! which is the same for the same scenario however its file is written, and `fnv1a64`: that
+//! text's checksum), `plant`, `feature_names`, `starts`, `baseline` (the true weights,
+//! normalized, and their fitness) and `provenance` (the crate version, the git commit,
+//! the seed). Each **generation record** is `{"generation": k, "evaluations":
+//! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
+//! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
+//! checksum of the optimizer's JSON state after it. A record is appended (then
+//! `fsync`ed) after each generation, so the cost of a checkpoint is one line, whatever
+//! the history's length.
+//!
+//! **Resuming** ([`Search::resume_with_problem`]) builds the search afresh from the
+//! settings (this build samples the starts and evaluates the baseline) and checks the
+//! header against it: other settings are refused naming each setting that differs, an
+//! edited scenario naming the first fields of its TOML that differ (`robot.friction` is
+//! 0.2 in the checkpoint, 0.25 now), a different crate version, starts or baseline
+//! (the same bits, or the program changed) naming the field. It then **replays** each
+//! record: the optimizer proposes the generation's candidates, which must be the
+//! record's weights bit for bit, in the number the population and the budget give, and
+//! is told the record's fitness values (each from 0 to 1e9, or NaN or +∞); its state after
+//! must have the recorded checksum. So nothing in the file is taken on trust: no
+//! population, generator state or count comes from it, and a journal larger than any of
+//! its settings could write is refused before it is read. A last line that is
+//! incomplete (no newline: a torn write) or fails its checksum is **dropped with a
+//! warning** ([`Search::warnings`]) and cut off before the next append; a damaged line
+//! with lines after it is an error naming the line and the record, as is any field that
+//! fails the checks above.
+//!
+//! An **old-format checkpoint** (v1: a line `ocd-mpc tuner checkpoint v1 fnv1a64=…`, then
+//! the whole result and optimizer as one JSON document) still resumes: its evaluations
+//! are replayed the same way, its stored optimizer state and best must be the ones they
+//! lead to (else the differing field is named), and on the first append it is rewritten
+//! as a journal. It records no scenario, so only its starts and baseline pin it (a
+//! warning says so).
+//!
+//! The command line holds an [`OutputLock`] on `<out>.lock` while a search runs, so two
+//! searches never write the same checkpoint.
 //!
 //! For the crash tests, [`KILL_AT_VAR`] makes the process kill itself with SIGKILL at a
 //! chosen [`kill_point`], so that a kill lands deterministically in every phase.
@@ -155,6 +208,9 @@ pub enum Error {
     Checkpoint(PathBuf, String),
     /// The optimizer refused.
     Cmaes(cmaes::Error),
+    /// Another search holds the lock of this output (the output, and what the lock
+    /// file says of its holder: its process id and command line).
+    Locked(PathBuf, String),
 }
 
 impl fmt::Display for Error {
@@ -166,6 +222,16 @@ impl fmt::Display for Error {
             Error::Io(p, e) => write!(f, "{}: {e}", p.display()),
             Error::Checkpoint(p, m) => write!(f, "checkpoint {}: {m}", p.display()),
             Error::Cmaes(e) => write!(f, "cma-es: {e}"),
+            Error::Locked(out, holder) => write!(
+                f,
+                "another search is writing {} ({}): wait for it to finish, or choose another --out",
+                out.display(),
+                if holder.is_empty() {
+                    "it has not yet written its process id"
+                } else {
+                    holder
+                }
+            ),
         }
     }
 }
@@ -363,15 +429,22 @@ enum Optimizer {
     Random { words: [u64; 4], spare: Option<u64> },
 }
 
-/// What a checkpoint holds: the result so far and the optimizer.
-#[derive(Clone, Debug, Serialize, Deserialize)]
-struct Checkpoint {
+/// An old-format checkpoint (format v1, one JSON document): the result so far and the
+/// optimizer. Read only, and resumed by replaying its evaluations.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct CheckpointV1 {
     format: String,
     result: SearchResult,
     optimizer: Optimizer,
 }
 
-const CHECKPOINT_FORMAT: &str = "ocd-mpc tuner checkpoint v1";
+/// The first line of an old-format checkpoint starts with this.
+const CHECKPOINT_FORMAT_V1: &str = "ocd-mpc tuner checkpoint v1";
+
+/// The format of a checkpoint journal: its first line starts with this and a space
+/// (see the module docs).
+pub const JOURNAL_FORMAT: &str = "ocd-mpc tuner journal v2";
 
 /// FNV-1a, 64 bits: a checksum that catches torn writes and flipped bytes (not an
 /// authenticity check).
@@ -381,46 +454,383 @@ pub fn fnv1a64(bytes: &[u8]) -> u64 {
     })
 }
 
-/// The JSON of a checkpoint text whose header line and checksum are right.
-fn verified_payload(text: &str) -> Result<&str, String> {
-    let (header, rest) = text
-        .split_once('\n')
-        .ok_or("damaged or not a checkpoint: no header line")?;
-    let sum = header
-        .strip_prefix(CHECKPOINT_FORMAT)
-        .and_then(|h| h.trim().strip_prefix("fnv1a64="))
-        .ok_or_else(|| {
-            format!("damaged or not a checkpoint: the first line is not {CHECKPOINT_FORMAT:?}")
-        })?;
-    let sum =
-        u64::from_str_radix(sum, 16).map_err(|_| "damaged: unreadable checksum".to_owned())?;
-    let json = rest.strip_suffix('\n').unwrap_or(rest);
+/// The scenario a journal pins: its canonical TOML ([`Task::to_toml`]) and the
+/// checksum of that text.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct PinnedScenario {
+    name: String,
+    fnv1a64: String,
+    toml: String,
+}
+
+/// The first record of a journal: everything the fitness depends on.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Header {
+    format: String,
+    settings: Settings,
+    optimizer: Method,
+    scenario: PinnedScenario,
+    plant: String,
+    feature_names: Vec<String>,
+    starts: Vec<Vec<f32>>,
+    baseline: Baseline,
+    provenance: Provenance,
+}
+
+/// One generation's record.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct Record {
+    generation: usize,
+    evaluations: Vec<RecordEvaluation>,
+    optimizer_fnv1a64: String,
+}
+
+/// One evaluation in a record: as in a result file, but a non-finite fitness (a
+/// diverged rollout) is the string `"NaN"` or `"inf"`, so that it round-trips.
+#[derive(Clone, Debug, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RecordEvaluation {
+    weights: Vec<f64>,
+    #[serde(with = "fitness_repr")]
+    fitness: f64,
+}
+
+/// A fitness as a JSON number, or `"NaN"`, `"inf"`, `"-inf"`.
+mod fitness_repr {
+    use serde::{Deserialize, Deserializer, Serialize, Serializer};
+
+    #[derive(Serialize, Deserialize)]
+    #[serde(untagged)]
+    enum Repr {
+        Number(f64),
+        Word(String),
+    }
+
+    pub fn serialize<S: Serializer>(x: &f64, s: S) -> Result<S::Ok, S::Error> {
+        let r = if x.is_finite() {
+            Repr::Number(*x)
+        } else if x.is_nan() {
+            Repr::Word("NaN".into())
+        } else if *x > 0.0 {
+            Repr::Word("inf".into())
+        } else {
+            Repr::Word("-inf".into())
+        };
+        r.serialize(s)
+    }
+
+    pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        match Repr::deserialize(d)? {
+            Repr::Number(x) => Ok(x),
+            Repr::Word(w) => match w.as_str() {
+                "NaN" => Ok(f64::NAN),
+                "inf" => Ok(f64::INFINITY),
+                "-inf" => Ok(f64::NEG_INFINITY),
+                _ => Err(serde::de::Error::custom(format!(
+                    "expected a number, \"NaN\" or \"inf\", got {w:?}"
+                ))),
+            },
+        }
+    }
+}
+
+/// A journal line: `<tag>fnv1a64=<16 hex digits> <json>` (the tag is the format and a
+/// space for the header, empty for a record), newline-terminated.
+fn journal_line(tag: &str, json: &str) -> String {
+    format!("{tag}fnv1a64={:016x} {json}\n", fnv1a64(json.as_bytes()))
+}
+
+/// The JSON of a journal line (without its newline) whose tag and checksum are right.
+fn verified_line<'a>(tag: &str, line: &'a str) -> Result<&'a str, String> {
+    let rest = line
+        .strip_prefix(tag)
+        .and_then(|r| r.strip_prefix("fnv1a64="))
+        .ok_or_else(|| format!("it does not start with {:?}", format!("{tag}fnv1a64=")))?;
+    let (sum, json) = rest
+        .split_once(' ')
+        .filter(|(sum, _)| sum.len() == 16)
+        .ok_or("no 16-digit checksum")?;
+    let sum = u64::from_str_radix(sum, 16).map_err(|_| "an unreadable checksum".to_owned())?;
     if fnv1a64(json.as_bytes()) != sum {
-        return Err("damaged: the checksum does not match (truncated or corrupted); delete it to start over".into());
+        return Err("its checksum does not match (torn or corrupted)".into());
     }
     Ok(json)
 }
 
-/// Reads, verifies and parses the checkpoint at `path` of a search with `settings`.
-fn read_checkpoint(settings: &Settings, path: &Path) -> Result<Checkpoint, Error> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::Io(path.to_owned(), e))?;
-    let json = verified_payload(&text).map_err(|m| Error::Checkpoint(path.to_owned(), m))?;
-    let cp: Checkpoint = serde_json::from_str(json).map_err(|e| {
-        Error::Checkpoint(path.to_owned(), format!("damaged or not a checkpoint: {e}"))
-    })?;
-    if cp.format != CHECKPOINT_FORMAT {
-        return Err(Error::Checkpoint(
-            path.to_owned(),
-            format!("unknown format {:?}", cp.format),
+/// Parses `json` as a `T`, naming the field at fault.
+fn parse_json<T: serde::de::DeserializeOwned>(json: &str) -> Result<T, String> {
+    let mut de = serde_json::Deserializer::from_str(json);
+    serde_path_to_error::deserialize(&mut de).map_err(|e| {
+        let path = e.path().to_string();
+        if path == "." || path.is_empty() {
+            e.inner().to_string()
+        } else {
+            format!("field `{path}`: {}", e.inner())
+        }
+    })
+}
+
+/// A value for a message: compact JSON, shortened past 60 characters.
+fn show(v: &serde_json::Value) -> String {
+    let s = match v {
+        serde_json::Value::String(s) => format!("{s:?}"),
+        v => v.to_string(),
+    };
+    if s.chars().count() > 60 {
+        format!("{}…", s.chars().take(60).collect::<String>())
+    } else {
+        s
+    }
+}
+
+/// The fields where `a` and `b` differ, by dotted path (array entries as `[i]`), each
+/// with both values; in key order.
+fn differences(a: &serde_json::Value, b: &serde_json::Value) -> Vec<(String, String, String)> {
+    fn walk(
+        a: &serde_json::Value,
+        b: &serde_json::Value,
+        path: &str,
+        out: &mut Vec<(String, String, String)>,
+    ) {
+        use serde_json::Value;
+        let join = |k: &str| {
+            if path.is_empty() {
+                k.to_owned()
+            } else {
+                format!("{path}.{k}")
+            }
+        };
+        match (a, b) {
+            (Value::Object(x), Value::Object(y)) => {
+                let keys: std::collections::BTreeSet<&String> = x.keys().chain(y.keys()).collect();
+                for k in keys {
+                    match (x.get(k), y.get(k)) {
+                        (Some(p), Some(q)) => walk(p, q, &join(k), out),
+                        (Some(p), None) => out.push((join(k), show(p), "absent".into())),
+                        (None, Some(q)) => out.push((join(k), "absent".into(), show(q))),
+                        (None, None) => {}
+                    }
+                }
+            }
+            (Value::Array(x), Value::Array(y)) if x.len() == y.len() => {
+                for (i, (p, q)) in x.iter().zip(y).enumerate() {
+                    walk(p, q, &format!("{path}[{i}]"), out);
+                }
+            }
+            _ if a != b => out.push((path.to_owned(), show(a), show(b))),
+            _ => {}
+        }
+    }
+    let mut out = Vec::new();
+    walk(a, b, "", &mut out);
+    out
+}
+
+/// `field `x` is A in the checkpoint, B <now>` for the first difference, and how many
+/// more there are.
+fn describe(diffs: &[(String, String, String)], now: &str) -> String {
+    let mut s = diffs
+        .iter()
+        .take(3)
+        .map(|(f, a, b)| format!("`{f}` is {a} in the checkpoint, {b} {now}"))
+        .collect::<Vec<_>>()
+        .join("; ");
+    if diffs.len() > 3 {
+        s += &format!(" (and {} more)", diffs.len() - 3);
+    }
+    s
+}
+
+/// Why `checkpoint`'s settings are not `now`, naming each setting that differs.
+fn settings_difference(checkpoint: &Settings, now: &Settings) -> Option<String> {
+    if checkpoint == now {
+        return None;
+    }
+    let (a, b) = (
+        serde_json::to_value(checkpoint).unwrap_or_default(),
+        serde_json::to_value(now).unwrap_or_default(),
+    );
+    let diffs = differences(&a, &b);
+    Some(format!(
+        "it belongs to a search with other settings: {}",
+        if diffs.is_empty() {
+            "they differ".to_owned()
+        } else {
+            describe(&diffs, "now")
+        }
+    ))
+}
+
+/// Why the scenario `checkpoint` (canonical TOML) is not `now`, field by field.
+fn scenario_difference(checkpoint: &str, now: &str) -> Option<String> {
+    if checkpoint == now {
+        return None;
+    }
+    let value = |t: &str| {
+        toml::from_str::<toml::Value>(t)
+            .ok()
+            .and_then(|v| serde_json::to_value(v).ok())
+    };
+    let diffs = match (value(checkpoint), value(now)) {
+        (Some(a), Some(b)) => differences(&a, &b),
+        _ => Vec::new(),
+    };
+    Some(if diffs.is_empty() {
+        "the scenario file changed since the checkpoint was written".to_owned()
+    } else {
+        format!(
+            "the scenario changed since the checkpoint was written: field {}",
+            describe(&diffs, "in the scenario now")
+        )
+    })
+}
+
+/// The largest checkpoint a search of `settings` with `features` weights can write: a
+/// larger file is refused before it is read (a hand-edited file must not exhaust
+/// memory).
+fn size_bound(settings: &Settings, features: usize, state: usize) -> u64 {
+    let per_evaluation = 64 + 32 * features as u64;
+    (16u64 << 20)
+        + settings.budget as u64 * (per_evaluation + 64)
+        + settings.inits as u64 * (16 + 32 * state as u64)
+}
+
+/// A checkpoint journal read and checked (see the module docs), before its records are
+/// replayed.
+struct Journal {
+    header: Header,
+    /// Each record, with its line number (from 1).
+    records: Vec<(usize, Record)>,
+    /// The length of the journal's intact part (without a dropped torn last record).
+    valid_len: u64,
+    warnings: Vec<String>,
+}
+
+/// What a checkpoint file holds.
+enum CheckpointFile {
+    Journal(Box<Journal>),
+    V1(Box<CheckpointV1>),
+}
+
+/// Reads the checkpoint at `path` (no larger than `bound` bytes): a journal — its
+/// header and every intact record; a torn or corrupt last line is dropped with a
+/// warning, a damaged line before it is an error naming it — or an old-format
+/// checkpoint.
+fn read_checkpoint_file(path: &Path, bound: u64) -> Result<CheckpointFile, Error> {
+    let fail = |m: String| Error::Checkpoint(path.to_owned(), m);
+    let len = std::fs::metadata(path)
+        .map_err(|e| Error::Io(path.to_owned(), e))?
+        .len();
+    if len > bound {
+        return Err(fail(format!(
+            "damaged or not a checkpoint of this search: {len} bytes, more than any checkpoint \
+             of its settings ({bound})"
+        )));
+    }
+    let bytes = std::fs::read(path).map_err(|e| Error::Io(path.to_owned(), e))?;
+    if bytes.starts_with(CHECKPOINT_FORMAT_V1.as_bytes()) {
+        return read_v1(&bytes).map(CheckpointFile::V1).map_err(fail);
+    }
+    // Complete lines end with '\n'; what follows the last one is a torn record.
+    let mut lines: Vec<(usize, &[u8])> = Vec::new();
+    let mut start = 0;
+    for (i, b) in bytes.iter().enumerate() {
+        if *b == b'\n' {
+            lines.push((start, &bytes[start..i]));
+            start = i + 1;
+        }
+    }
+    let tail = &bytes[start..];
+    fn text(b: &[u8]) -> Result<&str, String> {
+        std::str::from_utf8(b).map_err(|_| "it is not UTF-8".to_owned())
+    }
+    let Some(&(_, first)) = lines.first() else {
+        return Err(fail(
+            "damaged or not a checkpoint: no complete first line".into(),
+        ));
+    };
+    let header_tag = format!("{JOURNAL_FORMAT} ");
+    let header: Header = text(first)
+        .and_then(|l| verified_line(&header_tag, l))
+        .and_then(parse_json)
+        .map_err(|m| {
+            fail(format!(
+                "damaged or not a checkpoint: line 1 (the header): {m}"
+            ))
+        })?;
+    if header.format != JOURNAL_FORMAT {
+        return Err(fail(format!(
+            "line 1 (the header): field `format`: {:?}, expected {JOURNAL_FORMAT:?}",
+            header.format
+        )));
+    }
+    let mut journal = Journal {
+        header,
+        records: Vec::new(),
+        valid_len: (first.len() + 1) as u64,
+        warnings: Vec::new(),
+    };
+    let last = lines.len() - 1;
+    for (i, &(offset, line)) in lines.iter().enumerate().skip(1) {
+        let number = i + 1;
+        match text(line).and_then(|l| verified_line("", l)) {
+            Ok(json) => {
+                let record: Record = parse_json(json)
+                    .map_err(|m| fail(format!("line {number} (record {i}): {m}")))?;
+                journal.records.push((number, record));
+                journal.valid_len = (offset + line.len() + 1) as u64;
+            }
+            Err(m) if i == last && tail.is_empty() => {
+                journal.warnings.push(format!(
+                    "checkpoint {}: its last line ({number}, record {i}) is damaged ({m}): \
+                     dropped, that generation is evaluated again",
+                    path.display()
+                ));
+            }
+            Err(m) => {
+                return Err(fail(format!(
+                    "line {number} (record {i}) is damaged ({m}), and records follow it: \
+                     delete the checkpoint or pass --force to start afresh"
+                )));
+            }
+        }
+    }
+    if !tail.is_empty() {
+        journal.warnings.push(format!(
+            "checkpoint {}: its last line ({}, record {}) is incomplete ({} bytes without a \
+             newline, a torn write): dropped, that generation is evaluated again",
+            path.display(),
+            lines.len() + 1,
+            lines.len(),
+            tail.len()
         ));
     }
-    if &cp.result.settings != settings {
-        return Err(Error::Checkpoint(
-            path.to_owned(),
-            "it belongs to a search with other settings (scenario, method, budget, inits, seed, wind, math, sigma0 or ipop differ)".into(),
-        ));
+    Ok(CheckpointFile::Journal(Box::new(journal)))
+}
+
+/// Parses an old-format checkpoint (its header line and checksum, then the JSON).
+fn read_v1(bytes: &[u8]) -> Result<Box<CheckpointV1>, String> {
+    let text = std::str::from_utf8(bytes).map_err(|_| "damaged: not UTF-8".to_owned())?;
+    let (header, rest) = text
+        .split_once('\n')
+        .ok_or("damaged or not a checkpoint: no header line")?;
+    let sum = header
+        .strip_prefix(CHECKPOINT_FORMAT_V1)
+        .and_then(|h| h.trim().strip_prefix("fnv1a64="))
+        .ok_or("damaged: an unreadable first line")?;
+    let sum = u64::from_str_radix(sum, 16).map_err(|_| "damaged: unreadable checksum")?;
+    let json = rest.strip_suffix('\n').unwrap_or(rest);
+    if fnv1a64(json.as_bytes()) != sum {
+        return Err("damaged: the checksum does not match (truncated or corrupted); delete it to start over".into());
     }
-    Ok(cp)
+    let cp: CheckpointV1 = parse_json(json).map_err(|m| format!("damaged: {m}"))?;
+    if cp.format != CHECKPOINT_FORMAT_V1 {
+        return Err(format!("field `format`: unknown format {:?}", cp.format));
+    }
+    Ok(Box::new(cp))
 }
 
 /// The checkpoint file of a result file: `<out>.checkpoint`.
@@ -428,6 +838,77 @@ pub fn checkpoint_path(out: &Path) -> PathBuf {
     let mut s = out.as_os_str().to_owned();
     s.push(".checkpoint");
     PathBuf::from(s)
+}
+
+/// The lock file of a result file: `<out>.lock` (see [`OutputLock`]).
+pub fn lock_path(out: &Path) -> PathBuf {
+    let mut s = out.as_os_str().to_owned();
+    s.push(".lock");
+    PathBuf::from(s)
+}
+
+/// An exclusive lock on a search's output (its result file and checkpoint): an OS
+/// advisory lock ([`std::fs::File::try_lock`]) on `<out>.lock`, which holds the process
+/// id and command line of its holder. The lock dies with its process, so a lock file
+/// left by a killed search does not block the next one; dropping the lock removes the
+/// file.
+#[derive(Debug)]
+pub struct OutputLock {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+impl OutputLock {
+    /// Takes the lock of `out`, or fails at once with [`Error::Locked`] naming the
+    /// search that holds it.
+    pub fn acquire(out: &Path) -> Result<Self, Error> {
+        use std::io::Write as _;
+        use std::os::unix::fs::MetadataExt as _;
+        let path = lock_path(out);
+        let io = |e| Error::Io(path.clone(), e);
+        // A search that finishes removes its lock file: if the file we locked is no
+        // longer the one at the path, lock the new one.
+        for _ in 0..100 {
+            let file = std::fs::OpenOptions::new()
+                .read(true)
+                .write(true)
+                .create(true)
+                .truncate(false)
+                .open(&path)
+                .map_err(io)?;
+            match file.try_lock() {
+                Ok(()) => {}
+                Err(std::fs::TryLockError::WouldBlock) => {
+                    let holder = std::fs::read_to_string(&path).unwrap_or_default();
+                    return Err(Error::Locked(out.to_owned(), holder.trim().to_owned()));
+                }
+                Err(std::fs::TryLockError::Error(e)) => return Err(io(e)),
+            }
+            let same = match (file.metadata(), std::fs::metadata(&path)) {
+                (Ok(a), Ok(b)) => a.dev() == b.dev() && a.ino() == b.ino(),
+                _ => false,
+            };
+            if !same {
+                continue;
+            }
+            let args: Vec<String> = std::env::args().collect();
+            let mut f = &file;
+            file.set_len(0).map_err(io)?;
+            writeln!(f, "pid {}: {}", std::process::id(), args.join(" ")).map_err(io)?;
+            return Ok(Self { path, file });
+        }
+        Err(io(std::io::Error::other(
+            "the lock file keeps being replaced",
+        )))
+    }
+}
+
+impl Drop for OutputLock {
+    fn drop(&mut self) {
+        // Removed while still locked; the lock itself goes with the file handle.
+        let _ = std::fs::remove_file(&self.path);
+        let _ = self.file.unlock();
+    }
 }
 
 /// The environment variable that makes the process kill itself with SIGKILL at its
@@ -439,8 +920,9 @@ pub const KILL_AT_VAR: &str = "OCD_TUNER_KILL_AT";
 /// A point where a crash test may kill the process: if [`KILL_AT_VAR`] is `N` and this is
 /// the `N`-th call, prints `phase` to standard error and kills the process with SIGKILL
 /// (no destructors, no flushing: as `kill -9` from outside). The points are before every
-/// generation, halfway through every [`write_atomically`] and, in the command line,
-/// after the result is written and before the checkpoint is removed.
+/// generation, halfway through every [`write_atomically`] (the journal's first write),
+/// halfway through every record appended to the journal and, in the command line, after
+/// the result is written and before the checkpoint is removed.
 pub fn kill_point(phase: &dyn Fn() -> String) {
     static TARGET: OnceLock<Option<usize>> = OnceLock::new();
     static COUNT: AtomicUsize = AtomicUsize::new(0);
@@ -497,12 +979,70 @@ impl Progress for Quiet {
     fn update(&mut self, _done: usize, _budget: usize, _best: f64) {}
 }
 
+/// The journal a search appends to.
+#[derive(Debug)]
+struct Writer {
+    path: PathBuf,
+    file: std::fs::File,
+}
+
+/// The journal a search was resumed from, which it may go on appending to.
+#[derive(Debug)]
+struct Origin {
+    path: PathBuf,
+    /// The length of its intact part; a torn tail beyond it is cut before appending.
+    valid_len: u64,
+    /// Its records (generations) replayed.
+    records: usize,
+}
+
 /// A search in progress.
 #[derive(Debug)]
 pub struct Search {
     problem: Problem,
     result: SearchResult,
     optimizer: Optimizer,
+    /// The scenario's canonical TOML, pinned by the journal.
+    scenario_toml: String,
+    /// The number of evaluations after each generation so far.
+    ends: Vec<usize>,
+    /// The checksum of the optimizer's state after each generation so far.
+    digests: Vec<u64>,
+    journal: Option<Writer>,
+    origin: Option<Origin>,
+    warnings: Vec<String>,
+}
+
+/// What a journal's header and an old checkpoint both pin, for [`Search::check_pins`].
+struct Pins<'a> {
+    method: Method,
+    plant: &'a str,
+    feature_names: &'a [String],
+    starts: &'a [Vec<f32>],
+    baseline: &'a Baseline,
+    provenance: &'a Provenance,
+}
+
+/// A record's field is wrong: `field `<name>`: <why>`.
+fn field(name: &str, why: impl fmt::Display) -> String {
+    format!("field `{name}`: {why}")
+}
+
+/// Whether two weight vectors are the same bits.
+fn same_bits(a: &[f64], b: &[f64]) -> bool {
+    a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+}
+
+/// Checks a recorded fitness: a true cost is a number from 0 (below 1e9), or NaN or
+/// +∞ for a rollout that diverged.
+fn check_fitness(f: f64) -> Result<(), String> {
+    if f.is_nan() || f == f64::INFINITY || (f.is_finite() && (0.0..1e9).contains(&f)) {
+        Ok(())
+    } else {
+        Err(format!(
+            "{f} is not a cost (a number from 0 to 1e9, or NaN or inf)"
+        ))
+    }
 }
 
 impl Search {
@@ -553,10 +1093,17 @@ impl Search {
             provenance: Provenance::now(settings.seed),
             settings,
         };
+        let scenario_toml = problem.task.to_toml();
         Ok(Self {
             problem,
             result,
             optimizer,
+            scenario_toml,
+            ends: Vec::new(),
+            digests: Vec::new(),
+            journal: None,
+            origin: None,
+            warnings: Vec::new(),
         })
     }
 
@@ -574,86 +1121,351 @@ impl Search {
         path: &Path,
     ) -> Result<Self, Error> {
         settings.validate()?;
-        let cp = read_checkpoint(&settings, path)?;
         let problem = Problem::with_registry(registry, &settings)?;
-        Self::resume_checkpoint(problem, cp, path)
+        Self::resume_with_problem(settings, problem, path)
     }
 
     /// Resumes from the checkpoint at `path` a search of `settings` on a prepared
-    /// problem (which must be the problem of `settings`).
+    /// problem (which must be the problem of `settings`): a journal (see the module
+    /// docs), or an old-format checkpoint (v1, one JSON document), whose evaluations are
+    /// replayed the same way and whose stored optimizer must be the one they lead to.
+    /// Every field is checked; the first wrong one is named in the error. Warnings (a
+    /// dropped torn last record) are in [`Search::warnings`].
     pub fn resume_with_problem(
         settings: Settings,
         problem: Problem,
         path: &Path,
     ) -> Result<Self, Error> {
         settings.validate()?;
-        let cp = read_checkpoint(&settings, path)?;
-        Self::resume_checkpoint(problem, cp, path)
+        let bound = size_bound(
+            &settings,
+            problem.num_features(),
+            problem.starts.first().map_or(1, Vec::len),
+        );
+        let file = read_checkpoint_file(path, bound)?;
+        let fail = |m: String| Error::Checkpoint(path.to_owned(), m);
+        if let CheckpointFile::Journal(j) = &file {
+            // The settings first: a checkpoint of other settings is named as such, before
+            // the baseline is evaluated.
+            if let Some(m) = settings_difference(&j.header.settings, &settings) {
+                return Err(fail(m));
+            }
+        }
+        if let CheckpointFile::V1(cp) = &file {
+            if let Some(m) = settings_difference(&cp.result.settings, &settings) {
+                return Err(fail(m));
+            }
+        }
+        let mut s = Self::with_problem(settings, problem)?;
+        match file {
+            CheckpointFile::Journal(j) => {
+                s.check_header(&j.header)
+                    .map_err(|m| fail(format!("line 1 (the header): {m}")))?;
+                for (k, (line, record)) in j.records.into_iter().enumerate() {
+                    s.replay(k + 1, record)
+                        .map_err(|m| fail(format!("line {line} (record {}): {m}", k + 1)))?;
+                }
+                s.origin = Some(Origin {
+                    path: path.to_owned(),
+                    valid_len: j.valid_len,
+                    records: s.ends.len(),
+                });
+                s.warnings.extend(j.warnings);
+            }
+            CheckpointFile::V1(cp) => {
+                s.resume_v1(*cp).map_err(fail)?;
+                s.warnings.push(format!(
+                    "checkpoint {}: an old-format checkpoint (v1), which does not record the \
+                     scenario: its starts and the true weights' fitness match this scenario; it \
+                     is rewritten as a journal",
+                    path.display()
+                ));
+            }
+        }
+        Ok(s)
     }
 
-    fn resume_checkpoint(problem: Problem, cp: Checkpoint, path: &Path) -> Result<Self, Error> {
-        if problem.starts != cp.result.starts {
-            return Err(Error::Checkpoint(
-                path.to_owned(),
-                "its start states differ from this build's".into(),
-            ));
-        }
-        if cp.result.plant != problem.task.plant()
-            || cp.result.feature_names != problem.task.feature_names()
-        {
-            return Err(Error::Checkpoint(
-                path.to_owned(),
+    /// Checks the pinned fields common to a journal's header and an old checkpoint
+    /// against this fresh search (its settings are already equal): the method, the plant
+    /// and features, the starts, the baseline (recomputed by this build: the same bits,
+    /// or the program or scenario changed), the provenance. `prefix` is the fields'
+    /// path.
+    fn check_pins(&mut self, prefix: &str, pins: Pins<'_>) -> Result<(), String> {
+        let Pins {
+            method,
+            plant,
+            feature_names,
+            starts,
+            baseline,
+            provenance,
+        } = pins;
+        let r = &self.result;
+        let f = |name: &str| format!("{prefix}{name}");
+        if method != r.settings.method {
+            return Err(field(
+                &f(if prefix.is_empty() {
+                    "optimizer"
+                } else {
+                    "method"
+                }),
                 format!(
-                    "it belongs to plant {} with features {:?}, but the scenario is of plant {} with features {:?}",
-                    cp.result.plant,
-                    cp.result.feature_names,
-                    problem.task.plant(),
-                    problem.task.feature_names()
+                    "{} for a search with method {}",
+                    method.name(),
+                    r.settings.method.name()
                 ),
             ));
         }
-        let search = Self {
-            problem,
-            result: cp.result,
-            optimizer: cp.optimizer,
-        };
-        search
-            .check_consistency()
-            .map_err(|m| Error::Checkpoint(path.to_owned(), m))?;
-        Ok(search)
+        if plant != r.plant || feature_names != r.feature_names {
+            return Err(format!(
+                "it belongs to plant {plant} with features {feature_names:?}, but the scenario is of plant {} with features {:?}",
+                r.plant, r.feature_names
+            ));
+        }
+        let same_starts = starts.len() == r.starts.len()
+            && starts.iter().zip(&r.starts).all(|(a, b)| {
+                a.len() == b.len() && a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits())
+            });
+        if !same_starts {
+            return Err(field(
+                &f("starts"),
+                "the start states differ from the ones this build samples for the scenario",
+            ));
+        }
+        if !same_bits(&baseline.weights, &r.baseline.weights) {
+            return Err(field(
+                &f("baseline.weights"),
+                "not the scenario's true weights, normalized",
+            ));
+        }
+        if baseline.fitness.to_bits() != r.baseline.fitness.to_bits() {
+            return Err(field(
+                &f("baseline.fitness"),
+                format!(
+                    "the true weights' fitness is {} in the checkpoint, but this build computes {}: \
+                     the program or the scenario changed",
+                    baseline.fitness, r.baseline.fitness
+                ),
+            ));
+        }
+        let now = Provenance::now(r.settings.seed);
+        if provenance.crate_version != now.crate_version {
+            return Err(field(
+                &f("provenance.crate_version"),
+                format!(
+                    "written by tuner {}, this is tuner {}",
+                    provenance.crate_version, now.crate_version
+                ),
+            ));
+        }
+        if provenance.seed != r.settings.seed {
+            return Err(field(&f("provenance.seed"), "not the settings' seed"));
+        }
+        if provenance.git_commit != now.git_commit {
+            self.warnings.push(format!(
+                "the checkpoint was written by a build of commit {}, this is {}; its true \
+                 weights' fitness is the same bits",
+                provenance.git_commit.as_deref().unwrap_or("unknown"),
+                now.git_commit.as_deref().unwrap_or("unknown")
+            ));
+        }
+        // The result keeps the provenance of the search's start.
+        self.result.provenance = provenance.clone();
+        Ok(())
     }
 
-    /// The checks a resumed checkpoint must pass beyond parsing.
-    fn check_consistency(&self) -> Result<(), String> {
-        let r = &self.result;
-        let n = self.problem.num_features();
-        if r.evaluations.len() > r.settings.budget {
-            return Err("more evaluations than the budget".into());
+    /// Checks a journal's header against this fresh search of the same settings.
+    fn check_header(&mut self, h: &Header) -> Result<(), String> {
+        if h.scenario.fnv1a64 != format!("{:016x}", fnv1a64(h.scenario.toml.as_bytes())) {
+            return Err(field(
+                "scenario.fnv1a64",
+                "not the checksum of `scenario.toml`",
+            ));
         }
-        if r.evaluations.iter().any(|e| e.weights.len() != n) {
-            return Err("an evaluation has the wrong number of weights".into());
+        if let Some(m) = scenario_difference(&h.scenario.toml, &self.scenario_toml) {
+            return Err(m);
         }
-        if let Optimizer::Cmaes { es } = &self.optimizer {
-            if es.dimension() != n {
-                return Err("the optimizer's dimension does not match the scenario".into());
+        if h.scenario.name != self.result.scenario {
+            return Err(field(
+                "scenario.name",
+                format!(
+                    "{:?}, the scenario is {:?}",
+                    h.scenario.name, self.result.scenario
+                ),
+            ));
+        }
+        self.check_pins(
+            "",
+            Pins {
+                method: h.optimizer,
+                plant: &h.plant,
+                feature_names: &h.feature_names,
+                starts: &h.starts,
+                baseline: &h.baseline,
+                provenance: &h.provenance,
+            },
+        )
+    }
+
+    /// Resumes an old-format checkpoint: checks its pins, replays its evaluations
+    /// generation by generation, and compares its stored optimizer and best with the
+    /// replayed ones.
+    fn resume_v1(&mut self, cp: CheckpointV1) -> Result<(), String> {
+        let r = cp.result;
+        self.check_pins(
+            "result.",
+            Pins {
+                method: r.method,
+                plant: &r.plant,
+                feature_names: &r.feature_names,
+                starts: &r.starts,
+                baseline: &r.baseline,
+                provenance: &r.provenance,
+            },
+        )?;
+        if r.scenario != self.result.scenario {
+            return Err(field(
+                "result.scenario",
+                format!(
+                    "{:?}, the scenario is {:?}",
+                    r.scenario, self.result.scenario
+                ),
+            ));
+        }
+        let budget = self.result.settings.budget;
+        if r.evaluations.len() > budget {
+            return Err(field(
+                "result.evaluations",
+                format!(
+                    "{} evaluations, more than the budget of {budget}",
+                    r.evaluations.len()
+                ),
+            ));
+        }
+        let mut done = 0;
+        while done < r.evaluations.len() {
+            let (raw, take) = self.propose();
+            let chunk = &r.evaluations[done..r.evaluations.len().min(done + take)];
+            if chunk.len() < take {
+                return Err(field(
+                    "result.evaluations",
+                    format!(
+                        "{} evaluations after the last whole generation, which has {take}",
+                        chunk.len()
+                    ),
+                ));
             }
-            let told = es.evaluations();
-            // Every evaluation was told, or the search ended with a partial last generation:
-            // `tell` takes whole populations, so those candidates stay pending (asked, not
-            // told) and the evaluations are their first ones, normalized.
-            let partial_last = r.evaluations.len() == r.settings.budget
-                && told < r.evaluations.len()
-                && r.evaluations.len() - told < es.popsize()
-                && es.pending().len() == es.popsize()
-                && r.evaluations[told..]
-                    .iter()
-                    .zip(es.pending())
-                    .all(|(e, x)| e.weights == normalize(x));
-            if told != r.evaluations.len() && !partial_last {
-                return Err("the optimizer and the evaluations disagree".into());
-            }
+            let records: Vec<RecordEvaluation> = chunk
+                .iter()
+                .map(|e| RecordEvaluation {
+                    weights: e.weights.clone(),
+                    fitness: e.fitness,
+                })
+                .collect();
+            self.absorb_recorded(raw, take, &records, &|i| {
+                format!("result.evaluations[{}]", done + i)
+            })?;
+            done += take;
+        }
+        let stored = serde_json::to_value(&cp.optimizer).unwrap_or_default();
+        let replayed = serde_json::to_value(&self.optimizer).unwrap_or_default();
+        let diffs = differences(&stored, &replayed);
+        if !diffs.is_empty() {
+            let diffs: Vec<_> = diffs
+                .into_iter()
+                .map(|(f, a, b)| (format!("optimizer.{f}"), a, b))
+                .collect();
+            return Err(format!(
+                "the optimizer's state is not the one its evaluations lead to: {}",
+                describe(&diffs, "by replaying its evaluations")
+            ));
+        }
+        if r.best != self.result.best {
+            return Err(field("result.best", "not the best of its evaluations"));
         }
         Ok(())
+    }
+
+    /// Replays record `k` (from 1) of a journal: the optimizer proposes the generation's
+    /// candidates, which must be the record's weights, bit for bit, and is told the
+    /// record's fitness values; its state after must have the recorded checksum.
+    fn replay(&mut self, k: usize, record: Record) -> Result<(), String> {
+        if record.generation != k {
+            return Err(field(
+                "generation",
+                format!("{}, where generation {k} was expected", record.generation),
+            ));
+        }
+        if self.done() {
+            return Err(format!(
+                "a generation after the budget of {} evaluations is spent",
+                self.result.settings.budget
+            ));
+        }
+        let (raw, take) = self.propose();
+        if record.evaluations.len() != take {
+            return Err(field(
+                "evaluations",
+                format!(
+                    "{} evaluations, but generation {k} has {take} (population {}, {} of the \
+                     budget left)",
+                    record.evaluations.len(),
+                    raw.len(),
+                    self.result.settings.budget - self.result.evaluations.len()
+                ),
+            ));
+        }
+        self.absorb_recorded(raw, take, &record.evaluations, &|i| {
+            format!("evaluations[{i}]")
+        })?;
+        let digest = format!("{:016x}", self.digests.last().copied().unwrap_or_default());
+        if record.optimizer_fnv1a64 != digest {
+            return Err(field(
+                "optimizer_fnv1a64",
+                format!(
+                    "{}, but the optimizer's state after replaying the generation has checksum \
+                     {digest} (written by another program?)",
+                    record.optimizer_fnv1a64
+                ),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Checks recorded evaluations against the proposed candidates `raw` (the first
+    /// `take` evaluated) and absorbs them; `name(i)` is evaluation `i`'s field path.
+    fn absorb_recorded(
+        &mut self,
+        raw: Vec<Vec<f64>>,
+        take: usize,
+        recorded: &[RecordEvaluation],
+        name: &dyn Fn(usize) -> String,
+    ) -> Result<(), String> {
+        let n = self.problem.num_features();
+        let normalized: Vec<Vec<f64>> = raw[..take].iter().map(|w| normalize(w)).collect();
+        for (i, (e, w)) in recorded.iter().zip(&normalized).enumerate() {
+            if e.weights.len() != n {
+                return Err(field(
+                    &format!("{}.weights", name(i)),
+                    format!("{} weights for {n} features", e.weights.len()),
+                ));
+            }
+            if !same_bits(&e.weights, w) {
+                return Err(field(
+                    &format!("{}.weights", name(i)),
+                    "not the candidate the optimizer proposes (bit for bit)",
+                ));
+            }
+            check_fitness(e.fitness).map_err(|m| field(&format!("{}.fitness", name(i)), m))?;
+        }
+        let fitness = recorded.iter().map(|e| e.fitness).collect();
+        self.absorb(&raw, normalized, fitness)
+            .map_err(|e| e.to_string())
+    }
+
+    /// The warnings of a resume (a dropped torn last record; an old-format
+    /// checkpoint; another build's commit), for the user.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     /// The result so far.
@@ -674,11 +1486,9 @@ impl Search {
         }
     }
 
-    /// Runs one generation: asks for candidates (no more than the budget left),
-    /// normalizes and evaluates them, tells the optimizer — unless the budget cuts the
-    /// generation short, which ends the search: then its candidates stay pending in the
-    /// optimizer, and [`Search::resume`] accepts exactly that state.
-    pub fn generation(&mut self) -> Result<(), Error> {
+    /// The candidates of the next generation, as proposed, and how many of them the
+    /// budget lets be evaluated.
+    fn propose(&mut self) -> (Vec<Vec<f64>>, usize) {
         let left = self.result.settings.budget - self.result.evaluations.len();
         let n = self.problem.num_features();
         let raw: Vec<Vec<f64>> = match &mut self.optimizer {
@@ -692,12 +1502,21 @@ impl Search {
             }
         };
         let take = raw.len().min(left);
-        let normalized: Vec<Vec<f64>> = raw[..take].iter().map(|w| normalize(w)).collect();
-        let fitness = self.problem.fitness(&normalized)?;
+        (raw, take)
+    }
+
+    /// Takes in a generation: tells the optimizer (unless the budget cut it short),
+    /// records the evaluations, the best and the optimizer's checksum.
+    fn absorb(
+        &mut self,
+        raw: &[Vec<f64>],
+        normalized: Vec<Vec<f64>>,
+        fitness: Vec<f64>,
+    ) -> Result<(), Error> {
         if let Optimizer::Cmaes { es } = &mut self.optimizer {
             // A partial last generation ends the search: nothing to tell.
-            if take == raw.len() {
-                es.tell(&raw, &fitness).map_err(Error::Cmaes)?;
+            if normalized.len() == raw.len() {
+                es.tell(raw, &fitness).map_err(Error::Cmaes)?;
             }
         }
         for (w, f) in normalized.into_iter().zip(fitness) {
@@ -716,23 +1535,133 @@ impl Search {
                 });
             }
         }
+        self.ends.push(self.result.evaluations.len());
+        let state = serde_json::to_string(&self.optimizer)
+            .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;
+        self.digests.push(fnv1a64(state.as_bytes()));
         Ok(())
     }
 
-    /// The checkpoint text of the current state: a first line with the format and the
-    /// checksum of the rest, then the state as JSON.
-    pub fn checkpoint_json(&self) -> Result<String, Error> {
-        let cp = Checkpoint {
-            format: CHECKPOINT_FORMAT.to_owned(),
-            result: self.result.clone(),
-            optimizer: self.optimizer.clone(),
+    /// Runs one generation: asks for candidates (no more than the budget left),
+    /// normalizes and evaluates them, tells the optimizer — unless the budget cuts the
+    /// generation short, which ends the search: then its candidates stay pending in the
+    /// optimizer, and [`Search::resume`] accepts exactly that state.
+    pub fn generation(&mut self) -> Result<(), Error> {
+        let (raw, take) = self.propose();
+        let normalized: Vec<Vec<f64>> = raw[..take].iter().map(|w| normalize(w)).collect();
+        let fitness = self.problem.fitness(&normalized)?;
+        self.absorb(&raw, normalized, fitness)
+    }
+
+    /// The journal's header line.
+    fn header_line(&self) -> Result<String, Error> {
+        let r = &self.result;
+        let header = Header {
+            format: JOURNAL_FORMAT.to_owned(),
+            settings: r.settings.clone(),
+            optimizer: r.settings.method,
+            scenario: PinnedScenario {
+                name: r.scenario.clone(),
+                fnv1a64: format!("{:016x}", fnv1a64(self.scenario_toml.as_bytes())),
+                toml: self.scenario_toml.clone(),
+            },
+            plant: r.plant.clone(),
+            feature_names: r.feature_names.clone(),
+            starts: r.starts.clone(),
+            baseline: r.baseline.clone(),
+            provenance: r.provenance.clone(),
         };
-        let json = serde_json::to_string(&cp)
+        let json = serde_json::to_string(&header)
             .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;
-        Ok(format!(
-            "{CHECKPOINT_FORMAT} fnv1a64={:016x}\n{json}\n",
-            fnv1a64(json.as_bytes())
-        ))
+        Ok(journal_line(&format!("{JOURNAL_FORMAT} "), &json))
+    }
+
+    /// The journal line of generation `k` (from 0).
+    fn record_line(&self, k: usize) -> Result<String, Error> {
+        let start = if k == 0 { 0 } else { self.ends[k - 1] };
+        let record = Record {
+            generation: k + 1,
+            evaluations: self.result.evaluations[start..self.ends[k]]
+                .iter()
+                .map(|e| RecordEvaluation {
+                    weights: e.weights.clone(),
+                    fitness: e.fitness,
+                })
+                .collect(),
+            optimizer_fnv1a64: format!("{:016x}", self.digests[k]),
+        };
+        let json = serde_json::to_string(&record)
+            .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;
+        Ok(journal_line("", &json))
+    }
+
+    /// The whole journal of the current state: the header line, then one record line
+    /// per generation so far (see the module docs).
+    pub fn journal_text(&self) -> Result<String, Error> {
+        let mut text = self.header_line()?;
+        for k in 0..self.ends.len() {
+            text += &self.record_line(k)?;
+        }
+        Ok(text)
+    }
+
+    /// Opens the journal at `path` for appending: the one this search was resumed from
+    /// (its torn tail, if any, cut off), or a new one written whole, atomically.
+    fn open_journal(&mut self, path: &Path) -> Result<(), Error> {
+        use std::io::{Seek as _, SeekFrom};
+        if self.journal.as_ref().is_some_and(|w| w.path == path) {
+            return Ok(());
+        }
+        let io = |e| Error::Io(path.to_owned(), e);
+        let origin = self.origin.take();
+        let file = match origin {
+            Some(o) if o.path == path && o.records == self.ends.len() => {
+                let mut file = std::fs::OpenOptions::new()
+                    .write(true)
+                    .open(path)
+                    .map_err(io)?;
+                if file.metadata().map_err(io)?.len() != o.valid_len {
+                    file.set_len(o.valid_len).map_err(io)?;
+                    file.sync_all().map_err(io)?;
+                }
+                file.seek(SeekFrom::End(0)).map_err(io)?;
+                file
+            }
+            _ => {
+                write_atomically(path, &self.journal_text()?)?;
+                std::fs::OpenOptions::new()
+                    .append(true)
+                    .open(path)
+                    .map_err(io)?
+            }
+        };
+        self.journal = Some(Writer {
+            path: path.to_owned(),
+            file,
+        });
+        Ok(())
+    }
+
+    /// Appends the last generation's record to the open journal and flushes it to disk.
+    fn append_record(&mut self) -> Result<(), Error> {
+        use std::io::Write as _;
+        let k = self.ends.len() - 1;
+        let line = self.record_line(k)?;
+        let Some(w) = &mut self.journal else {
+            return Ok(());
+        };
+        let io = |e| Error::Io(w.path.clone(), e);
+        let (first, second) = line.as_bytes().split_at(line.len() / 2);
+        w.file.write_all(first).map_err(io)?;
+        kill_point(&|| {
+            format!(
+                "halfway through writing generation {} to {}",
+                k + 1,
+                w.path.display()
+            )
+        });
+        w.file.write_all(second).map_err(io)?;
+        w.file.sync_data().map_err(io)
     }
 
     /// Runs generations until the budget is spent, checkpointing to `checkpoint` (if
@@ -742,9 +1671,26 @@ impl Search {
         checkpoint: Option<&Path>,
         progress: &mut dyn Progress,
     ) -> Result<SearchResult, Error> {
+        self.run_generations(checkpoint, progress, usize::MAX)?;
+        Ok(self.result)
+    }
+
+    /// Runs at most `max` generations (fewer if the budget is spent first), appending
+    /// each to the journal `checkpoint` (if given; opened, or written whole, at the first
+    /// call), and reporting progress.
+    pub fn run_generations(
+        &mut self,
+        checkpoint: Option<&Path>,
+        progress: &mut dyn Progress,
+        max: usize,
+    ) -> Result<(), Error> {
+        if let Some(path) = checkpoint {
+            self.open_journal(path)?;
+        }
         let budget = self.result.settings.budget;
         progress.update(self.result.evaluations.len(), budget, self.best_fitness());
-        while !self.done() {
+        let mut ran = 0;
+        while !self.done() && ran < max {
             let (done, popsize) = (self.result.evaluations.len(), self.popsize());
             let take = popsize.min(budget - done);
             kill_point(&|| {
@@ -756,12 +1702,13 @@ impl Search {
                 )
             });
             self.generation()?;
-            if let Some(path) = checkpoint {
-                write_atomically(path, &self.checkpoint_json()?)?;
+            if checkpoint.is_some() {
+                self.append_record()?;
             }
             progress.update(self.result.evaluations.len(), budget, self.best_fitness());
+            ran += 1;
         }
-        Ok(self.result)
+        Ok(())
     }
 
     fn best_fitness(&self) -> f64 {

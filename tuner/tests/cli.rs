@@ -298,19 +298,23 @@ fn strs(v: &[String]) -> Vec<&str> {
 
 /// Checks the phases of [`kill_at_every_point`] for a budget of `generations`
 /// generations of 9, the last one `partial` or not.
+/// The journal's phases: its first write (the header, atomically), then per generation
+/// the point before it and halfway through appending its record (a torn last line).
 fn assert_every_phase(phases: &[String], generations: usize, partial: bool) {
     let count = |what: &str| phases.iter().filter(|p| p.contains(what)).count();
-    assert_eq!(phases.len(), 2 * generations + 2, "{phases:#?}");
+    assert_eq!(phases.len(), 2 * generations + 3, "{phases:#?}");
+    assert!(phases[0].ends_with(".checkpoint"), "{phases:#?}");
     assert_eq!(count("before the generation"), generations, "{phases:#?}");
-    assert_eq!(count(".checkpoint"), generations, "{phases:#?}");
+    assert_eq!(count(".checkpoint"), generations + 1, "{phases:#?}");
+    assert_eq!(count("halfway through writing generation"), generations);
     assert_eq!(count("the partial last one"), usize::from(partial));
-    assert_eq!(count("halfway through writing"), generations + 1);
+    assert_eq!(count("halfway through writing"), generations + 2);
     assert_eq!(count("after writing the result"), 1);
     let result_write = phases
         .iter()
         .position(|p| p.ends_with(".json"))
         .expect("result");
-    assert_eq!(result_write, 2 * generations, "{phases:#?}");
+    assert_eq!(result_write, 2 * generations + 1, "{phases:#?}");
 }
 
 #[test]
@@ -363,7 +367,7 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
         .collect()
     };
     // An interrupted search: killed before its sixth generation, 45 evaluations saved.
-    let o = tuner_killed_at(&strs(&args(&[])), Some(11));
+    let o = tuner_killed_at(&strs(&args(&[])), Some(12));
     assert_eq!(o.status.signal(), Some(9));
     let saved = std::fs::read(&checkpoint).expect("a checkpoint");
 

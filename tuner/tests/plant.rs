@@ -227,7 +227,7 @@ fn a_checkpoint_of_the_plant_resumes_to_the_identical_result() {
         for _ in 0..stop_after {
             s.generation().expect("generation");
         }
-        std::fs::write(&cp, s.checkpoint_json().expect("json")).expect("write");
+        std::fs::write(&cp, s.journal_text().expect("journal")).expect("write");
         let resumed = Search::resume_with_registry(&registry, settings(20), &cp)
             .unwrap_or_else(|e| panic!("after {stop_after}: {e}"))
             .run(None, &mut Quiet)

@@ -92,7 +92,7 @@ fn a_checkpoint_after_any_generation_resumes_to_exactly_the_uninterrupted_result
                     s.generation().expect("generation");
                 }
                 assert_eq!(s.done(), stop_after == generations);
-                std::fs::write(&cp, s.checkpoint_json().expect("json")).expect("write");
+                std::fs::write(&cp, s.journal_text().expect("journal")).expect("write");
                 drop(s);
                 let resumed = Search::resume(settings.clone(), &cp)
                     .unwrap_or_else(|e| {
@@ -119,7 +119,8 @@ fn a_checkpoint_of_other_settings_or_damaged_is_refused() {
     let cp = dir.join("r.json.checkpoint");
     let mut s = Search::new(settings.clone()).expect("search");
     s.generation().expect("generation");
-    let text = s.checkpoint_json().expect("json");
+    s.generation().expect("generation");
+    let text = s.journal_text().expect("journal");
     std::fs::write(&cp, &text).expect("write");
 
     let mut other = settings.clone();
@@ -127,10 +128,13 @@ fn a_checkpoint_of_other_settings_or_damaged_is_refused() {
     let e = Search::resume(other, &cp).expect_err("other seed");
     assert!(e.to_string().contains("other settings"), "{e}");
 
-    std::fs::write(&cp, &text[..text.len() / 2]).expect("write");
+    // Cut inside the header: refused as damaged.
+    let header_end = text.find('\n').expect("a header line");
+    std::fs::write(&cp, &text[..header_end / 2]).expect("write");
     let e = Search::resume(settings.clone(), &cp).expect_err("truncated");
     assert!(e.to_string().contains("damaged"), "{e}");
 
+    // A record edited without its checksum, followed by another: refused, naming it.
     let tampered = text.replacen(
         "\"evaluations\":[",
         "\"evaluations\":[{\"weights\":[1.0],\"fitness\":0.1},",
@@ -138,7 +142,10 @@ fn a_checkpoint_of_other_settings_or_damaged_is_refused() {
     );
     std::fs::write(&cp, tampered).expect("write");
     let e = Search::resume(settings, &cp).expect_err("tampered");
-    assert!(e.to_string().contains("checkpoint"), "{e}");
+    assert!(
+        e.to_string().contains("line 2 (record 1) is damaged"),
+        "{e}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
 
@@ -184,32 +191,43 @@ fn a_partial_last_generation_must_be_the_pending_candidates() {
     while !s.done() {
         s.generation().expect("generation");
     }
-    let text = s.checkpoint_json().expect("json");
-    let (header, json) = text.split_once('\n').expect("header line");
-    let format = header.split(" fnv1a64=").next().expect("format");
-    let v: serde_json::Value = serde_json::from_str(json).expect("json");
-    let write = |v: &serde_json::Value| {
+    let text = s.journal_text().expect("journal");
+    let mut lines: Vec<String> = text.lines().map(str::to_owned).collect();
+    assert_eq!(lines.len(), 11, "a header and 10 generations");
+    let last: serde_json::Value =
+        serde_json::from_str(lines[10].split_once(' ').expect("checksum").1).expect("json");
+    let write = |lines: &[String], v: &serde_json::Value| {
         let json = serde_json::to_string(v).expect("json");
         let sum = tuner::search::fnv1a64(json.as_bytes());
-        std::fs::write(&cp, format!("{format} fnv1a64={sum:016x}\n{json}\n")).expect("write");
+        let mut all = lines[..10].join("\n");
+        all += &format!("\nfnv1a64={sum:016x} {json}\n");
+        std::fs::write(&cp, all).expect("write");
     };
-    write(&v);
+    write(&lines, &last);
     Search::resume(settings.clone(), &cp).expect("the untouched checkpoint resumes");
 
-    let mut moved = v.clone();
-    let w = &mut moved["result"]["evaluations"][84]["weights"][0];
+    let mut moved = last.clone();
+    let w = &mut moved["evaluations"][3]["weights"][0];
     *w = serde_json::json!(w.as_f64().expect("weight") + 1e-9);
-    write(&moved);
+    write(&lines, &moved);
     let e = Search::resume(settings.clone(), &cp).expect_err("a foreign last candidate");
-    assert!(e.to_string().contains("disagree"), "{e}");
+    assert!(
+        e.to_string().contains("record 10") && e.to_string().contains("evaluations[3].weights"),
+        "{e}"
+    );
 
-    let mut short = v.clone();
-    short["result"]["evaluations"]
+    let mut short = last.clone();
+    short["evaluations"]
         .as_array_mut()
         .expect("evaluations")
         .pop();
-    write(&short);
+    write(&lines, &short);
     let e = Search::resume(settings, &cp).expect_err("a partial generation short of the budget");
-    assert!(e.to_string().contains("disagree"), "{e}");
+    assert!(
+        e.to_string()
+            .contains("3 evaluations, but generation 10 has 4"),
+        "{e}"
+    );
+    lines.clear();
     let _ = std::fs::remove_dir_all(&dir);
 }
