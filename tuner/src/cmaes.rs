@@ -616,6 +616,47 @@ impl Cmaes {
         hi / lo
     }
 
+    /// A 64-bit checksum (FNV-1a over the bits) of the state that determines the next
+    /// generations: the mean, step size, covariance and its eigen decomposition, the
+    /// paths, the generator, the counters, the population, the pending candidates and the
+    /// best. The fitness histories are left out (they follow from the values told, and
+    /// hashing up to 40 000 of them every generation would cost more than the
+    /// generation), so the cost is fixed for a dimension.
+    pub fn state_digest(&self) -> u64 {
+        let s = &self.state;
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut feed = |w: u64| {
+            for b in w.to_le_bytes() {
+                h = (h ^ u64::from(b)).wrapping_mul(0x0000_0100_0000_01b3);
+            }
+        };
+        for v in [&s.x0, &s.mean, &s.cov, &s.pc, &s.ps, &s.b, &s.d2] {
+            feed(v.len() as u64);
+            v.iter().for_each(|x| feed(x.to_bits()));
+        }
+        feed(s.sigma.to_bits());
+        s.rng.words.iter().for_each(|w| feed(*w));
+        feed(s.rng.spare.map_or(0, |x| x ^ 0x5555_5555_5555_5555));
+        feed(u64::from(s.rng.spare.is_some()));
+        for c in [
+            s.popsize,
+            s.generation,
+            s.run_generation,
+            s.evaluations,
+            s.restarts,
+            s.flat_generations,
+            s.pending.len(),
+        ] {
+            feed(c as u64);
+        }
+        s.pending.iter().flatten().for_each(|x| feed(x.to_bits()));
+        if let Some(b) = &s.best {
+            b.x.iter().for_each(|x| feed(x.to_bits()));
+            feed(b.f.to_bits());
+        }
+        h
+    }
+
     /// The complete state as JSON, for a checkpoint.
     ///
     /// # Errors

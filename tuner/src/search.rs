@@ -38,7 +38,8 @@
 //! the seed). Each **generation record** is `{"generation": k, "evaluations":
 //! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
 //! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
-//! checksum of the optimizer's JSON state after it. A record is appended (then
+//! checksum of the optimizer's state after it ([`Cmaes::state_digest`]; for random
+//! search, FNV-1a of the generator's words). A record is appended (then
 //! `fsync`ed) after each generation, so the cost of a checkpoint is one line, whatever
 //! the history's length.
 //!
@@ -1536,9 +1537,17 @@ impl Search {
             }
         }
         self.ends.push(self.result.evaluations.len());
-        let state = serde_json::to_string(&self.optimizer)
-            .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;
-        self.digests.push(fnv1a64(state.as_bytes()));
+        let digest = match &self.optimizer {
+            Optimizer::Cmaes { es } => es.state_digest(),
+            Optimizer::Random { words, spare } => {
+                let mut bytes = Vec::with_capacity(41);
+                words.iter().for_each(|w| bytes.extend(w.to_le_bytes()));
+                bytes.push(u8::from(spare.is_some()));
+                bytes.extend(spare.unwrap_or(0).to_le_bytes());
+                fnv1a64(&bytes)
+            }
+        };
+        self.digests.push(digest);
         Ok(())
     }
 

@@ -280,7 +280,15 @@ fn an_old_format_checkpoint_resumes_to_the_uninterrupted_result() {
         let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
         assert!(o.status.success(), "{method}: {}", err(&o));
         assert!(err(&o).contains("after 27 evaluations"), "{}", err(&o));
-        assert_eq!(std::fs::read(&out).expect("result"), expected, "{method}");
+        // The same result but for the provenance, which is the checkpoint's (the search's
+        // start: the data file was written by an older build, of another commit).
+        let value = |b: &[u8]| -> serde_json::Value { serde_json::from_slice(b).expect("json") };
+        let mut resumed = value(&std::fs::read(&out).expect("result"));
+        let mut expected = value(&expected);
+        assert_eq!(resumed["provenance"]["crate_version"], "0.1.0");
+        resumed["provenance"]["git_commit"] = serde_json::Value::Null;
+        expected["provenance"]["git_commit"] = serde_json::Value::Null;
+        assert_eq!(resumed, expected, "{method}");
         let _ = std::fs::remove_dir_all(&d);
     }
 }
