@@ -382,7 +382,7 @@ fn a_resume_with_other_settings_names_the_setting() {
         ..Settings::paper("finite-horizon")
     })
     .expect("search");
-    std::fs::write(&cp, search.checkpoint_json().expect("json")).expect("write");
+    std::fs::write(&cp, search.journal_text().expect("journal")).expect("write");
     let o = tuner(&[
         "search",
         "--scenario",
@@ -399,11 +399,11 @@ fn a_resume_with_other_settings_names_the_setting() {
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(
-        err.contains("budget: 18 in the checkpoint, 27 now")
-            && err.contains("seed: 1 in the checkpoint, 3 now"),
+        err.contains("`budget` is 18 in the checkpoint, 27 now")
+            && err.contains("`seed` is 1 in the checkpoint, 3 now"),
         "{err}"
     );
-    assert!(!err.contains("method:"), "{err}");
+    assert!(!err.contains("`method`"), "{err}");
 }
 
 #[test]
