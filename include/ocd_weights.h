@@ -30,7 +30,8 @@ enum ocd_feature_3lanes {
  * Scenario `finite-horizon`, tuned by cmaes (85 evaluations on 7 start(s), seed 1, mixed math).
  * Fitness (mean true cost): best 0.016103811652491067, true weights 0.14641577248195453 (89.0 % lower).
  * Result file: results/finite-horizon.json.
- * Tuner 0.1.0 at commit 8c60c89f4a944ee55eb3de838b6a6b09e567c12c.
+ * Held out (24 starts): best 0.04694252842667387, true weights 0.08168852898234036 (42.5 % lower).
+ * Tuner 0.1.0 at commit 3b38908ccab5ee16dab7376c27d0c9e845c721a4.
  * Feature order: speed, lane0, lane1, lane2, nearest, collision, fences.
  */
 #define OCD_FINITE_HORIZON_LEN 7
@@ -40,7 +41,8 @@ static const float OCD_FINITE_HORIZON[OCD_FINITE_HORIZON_LEN] = {0.34377107f, -0
  * Scenario `local-opt`, tuned by cmaes (85 evaluations on 7 start(s), seed 1, mixed math).
  * Fitness (mean true cost): best 0.5116887032054365, true weights 0.6603651726618409 (22.5 % lower).
  * Result file: results/local-opt.json.
- * Tuner 0.1.0 at commit 8c60c89f4a944ee55eb3de838b6a6b09e567c12c.
+ * Held out (24 starts): best 0.5382322701819552, true weights 0.64083135627637 (16.0 % lower).
+ * Tuner 0.1.0 at commit 3b38908ccab5ee16dab7376c27d0c9e845c721a4.
  * Feature order: speed, lane0, lane1, lane2, nearest, collision, fences.
  */
 #define OCD_LOCAL_OPT_LEN 7
@@ -50,7 +52,8 @@ static const float OCD_LOCAL_OPT[OCD_LOCAL_OPT_LEN] = {0.0067929337f, -0.1140936
  * Scenario `replanning`, tuned by cmaes (85 evaluations on 7 start(s), seed 1, mixed math).
  * Fitness (mean true cost): best 0.283638560113364, true weights 0.5405126073663788 (47.5 % lower).
  * Result file: results/replanning.json.
- * Tuner 0.1.0 at commit 8c60c89f4a944ee55eb3de838b6a6b09e567c12c.
+ * Held out (24 starts): best 0.39397970824938966, true weights 0.5956470645178342 (33.9 % lower).
+ * Tuner 0.1.0 at commit 3b38908ccab5ee16dab7376c27d0c9e845c721a4.
  * Feature order: speed, lane0, lane1, nearest, collision, fences.
  */
 #define OCD_REPLANNING_LEN 6

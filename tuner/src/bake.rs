@@ -105,6 +105,42 @@ pub fn check_name(what: &str, name: &str) -> Result<(), String> {
     }
 }
 
+/// The held-out rule of baking: a result whose held-out check
+/// ([`crate::result::Validation`]) has the best weights at or above the true weights'
+/// cost is refused, naming both numbers, unless `allow_worse`. Returns warnings: a result
+/// without a held-out check (written before `--validate`, or with `--validate 0`), and a
+/// worse one baked with `allow_worse`.
+pub fn check_validation(baked: &[Baked], allow_worse: bool) -> Result<Vec<String>, String> {
+    let mut warnings = Vec::new();
+    for b in baked {
+        match &b.result.validation {
+            None => warnings.push(format!(
+                "{}: no held-out check (re-run `tuner search` with --validate to have one)",
+                b.path
+            )),
+            Some(v) if !v.holds() => {
+                let what = format!(
+                    "{}: on {} held-out starts the best weights cost {} against {} for the \
+                     true weights",
+                    b.path,
+                    v.starts.len(),
+                    v.best,
+                    v.true_weights
+                );
+                if allow_worse {
+                    warnings.push(format!("{what}; baked anyway (--allow-worse)"));
+                } else {
+                    return Err(format!(
+                        "{what}: not baked (pass --allow-worse to bake it anyway)"
+                    ));
+                }
+            }
+            Some(_) => {}
+        }
+    }
+    Ok(warnings)
+}
+
 /// Reads and checks the result files: each must be a tuner result whose weight count
 /// matches its scenario's features, no scenario may appear twice, the car's results
 /// and other plants' are baked separately, every name is a [`check_name`] name, and no
@@ -295,6 +331,19 @@ fn provenance_lines(b: &Baked) -> Vec<String> {
         ),
         format!("Result file: {}.", b.path),
     ];
+    if let Some(v) = &r.validation {
+        lines.push(format!(
+            "Held out ({} starts): best {:?}, true weights {:?}{}.",
+            v.starts.len(),
+            v.best,
+            v.true_weights,
+            if v.holds() {
+                format!(" ({:.1} % lower)", 100.0 * (1.0 - v.best / v.true_weights))
+            } else {
+                " (worse: baked with --allow-worse)".to_owned()
+            }
+        ));
+    }
     if let Some(c) = &r.provenance.git_commit {
         lines.push(format!(
             "Tuner {} at commit {c}.",

@@ -102,6 +102,10 @@ enum Command {
         /// required for other plants'].
         #[arg(long)]
         header: Option<PathBuf>,
+        /// Bake a result even when its held-out check (`validation`, from `tuner search
+        /// --validate`) says the best weights are worse than the true weights.
+        #[arg(long)]
+        allow_worse: bool,
     },
 }
 
@@ -153,6 +157,11 @@ struct SearchArgs {
     /// checkpoint is an error, so that an interrupted search is never lost by accident.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
+    /// Held-out starts to check the result on (never the training ones): the true
+    /// weights and the best weights' mean true cost on them go into the result file
+    /// (`validation`) and the summary; 0 skips the check.
+    #[arg(long, default_value_t = 24)]
+    validate: usize,
     /// No progress bar.
     #[arg(long)]
     quiet: bool,
@@ -242,8 +251,12 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             results,
             rust,
             header,
+            allow_worse,
         } => {
             let baked = crate::bake::load(&results)?;
+            for warning in crate::bake::check_validation(&baked, allow_worse)? {
+                eprintln!("warning: {warning}");
+            }
             let (rust, header) = crate::bake::outputs(&baked, rust.as_deref(), header.as_deref())?;
             crate::bake::write(&baked, &rust, &header)?;
             for b in &baked {
@@ -340,6 +353,8 @@ fn check_out(out: &Path) -> Result<(), String> {
 fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
     check_out(&args.out)?;
     let (settings, problem) = settings(registry, &args)?;
+    // The held-out check reuses the loaded task (the search takes the problem).
+    let held_out = problem.clone();
     // One search per output: the lock is held until the result is written and the
     // checkpoint removed (and dies with the process if it is killed).
     let lock = OutputLock::acquire(&args.out).map_err(|e| e.to_string())?;
@@ -386,10 +401,16 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
         b
     };
     let mut progress = Bar(bar);
-    let result = search
+    let mut result = search
         .run(Some(&checkpoint), &mut progress)
         .map_err(|e| e.to_string())?;
     progress.0.finish_and_clear();
+    if args.validate > 0 {
+        result.validation = Some(
+            crate::search::validate(&held_out, &result, args.validate)
+                .map_err(|e| e.to_string())?,
+        );
+    }
     write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
@@ -437,6 +458,22 @@ fn print_summary(r: &SearchResult, out: &Path) -> Result<(), String> {
             .map(|(n, w)| format!("{n} {w:.4}"))
             .collect();
         let _ = writeln!(s, "best weights:          {}", w.join(", "));
+    }
+    if let Some(v) = &r.validation {
+        let _ = writeln!(
+            s,
+            "held out ({} starts):  true weights {:.6}, best {:.6}{}",
+            v.starts.len(),
+            v.true_weights,
+            v.best,
+            if v.holds() {
+                format!(" ({:.1} % lower)", 100.0 * (1.0 - v.best / v.true_weights))
+            } else {
+                " — WORSE than the true weights: `tuner bake` refuses this result without \
+                 --allow-worse"
+                    .to_owned()
+            }
+        );
     }
     let _ = writeln!(s, "wrote {}", out.display());
     print_out(&s)

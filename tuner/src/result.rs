@@ -6,7 +6,8 @@
 //! `method`, `feature_names`, `settings`, `starts` (each a state in the plant's state
 //! order: `[px, py, v, h]` for the car), `baseline` (`weights`, `fitness`), `best`
 //! (`weights`, `fitness`), `evaluations` (each `weights`, `fitness`), `provenance`
-//! (`crate_version`, `git_commit`, `seed`). Weights are cost weights normalized to unit
+//! (`crate_version`, `git_commit`, `seed`), and, after `tuner search --validate N`,
+//! `validation` (`starts`, `true_weights`, `best`: the held-out check). Weights are cost weights normalized to unit
 //! length, in feature order.
 
 use crate::search::{Method, Settings};
@@ -58,6 +59,27 @@ pub struct Evaluation {
     pub fitness: f64,
 }
 
+/// The held-out check of a result (`tuner search --validate N`): the true weights and
+/// the best weights on starts that no training seed draws.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Validation {
+    /// The held-out starts (the stream of [`crate::reproduce::TEST_SEED`]), in the
+    /// plant's state order.
+    pub starts: Vec<Vec<f32>>,
+    /// The mean true cost of MPC on the true weights on them.
+    pub true_weights: f64,
+    /// The mean true cost of MPC on the best weights on them.
+    pub best: f64,
+}
+
+impl Validation {
+    /// Whether the best weights beat the true weights held out (strictly lower cost).
+    pub fn holds(&self) -> bool {
+        self.best < self.true_weights
+    }
+}
+
 /// Where a result came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -107,6 +129,9 @@ pub struct SearchResult {
     pub best: Option<Best>,
     /// Every evaluation, in order.
     pub evaluations: Vec<Evaluation>,
+    /// The held-out check (absent in files written before it, or with `--validate 0`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub validation: Option<Validation>,
     /// Where the result came from.
     pub provenance: Provenance,
 }
@@ -301,6 +326,23 @@ impl SearchResult {
                     self.starts[i].len()
                 ),
             ));
+        }
+        if let Some(v) = &self.validation {
+            fitness("validation.true_weights", v.true_weights)?;
+            fitness("validation.best", v.best)?;
+            if v.starts.is_empty() {
+                return bad("validation.starts", "empty");
+            }
+            if let Some(i) = v
+                .starts
+                .iter()
+                .position(|s| s.len() != dim || s.iter().any(|x| !x.is_finite()))
+            {
+                return Err((
+                    format!("validation.starts[{i}]"),
+                    format!("must be {dim} finite numbers"),
+                ));
+            }
         }
         if self.scenario.is_empty() {
             return bad("scenario", "empty");

@@ -1127,6 +1127,7 @@ impl Search {
             },
             best: None,
             evaluations: Vec::new(),
+            validation: None,
             provenance: Provenance::now(settings.seed),
             settings,
         };
@@ -1762,6 +1763,45 @@ impl Search {
             .as_ref()
             .map_or(f64::INFINITY, |b| b.fitness)
     }
+}
+
+/// The held-out check of `result` (`tuner search --validate n`): the true weights and
+/// the best weights on `n` starts of the task drawn from the
+/// [`crate::reproduce::TEST_SEED`] stream, which no training seed uses (with wind, each
+/// start's own wind), in `problem`'s math. An error for `n = 0` or a result without a
+/// best candidate.
+pub fn validate(
+    problem: &Problem,
+    result: &SearchResult,
+    n: usize,
+) -> Result<result::Validation, Error> {
+    let best = result
+        .best
+        .as_ref()
+        .ok_or_else(|| Error::Settings("--validate: the search evaluated no candidate".into()))?;
+    if n == 0 {
+        return Err(Error::Settings(
+            "--validate needs at least one held-out start".into(),
+        ));
+    }
+    let seeds: Vec<u64> = (0..n)
+        .map(|j| start_seed(crate::reproduce::TEST_SEED, j))
+        .collect();
+    let starts: Vec<Vec<f32>> = seeds
+        .iter()
+        .map(|s| problem.task.sample_start(*s))
+        .collect();
+    let winds = seeds
+        .iter()
+        .map(|s| result.settings.wind.then_some(*s))
+        .collect();
+    let test = Problem::on_starts(problem.task.clone(), starts.clone(), winds, problem.math);
+    let f = test.fitness(&[result.baseline.weights.clone(), best.weights.clone()])?;
+    Ok(result::Validation {
+        starts,
+        true_weights: f[0],
+        best: f[1],
+    })
 }
 
 /// Runs a whole search of the paper's car in memory (no checkpoint, no progress).

@@ -5,7 +5,8 @@
 /// Scenario `cartpole-swingup`, tuned by cmaes (85 evaluations on 3 start(s), seed 5, libm math).
 /// Fitness (mean true cost): best 91.88385932845995, true weights 94.52873098726074 (2.8 % lower).
 /// Result file: examples/cartpole/results/cartpole-swingup.json.
-/// Tuner 0.1.0 at commit bcd4e4a8de917cfbd284ba3339c6f303ce1b34d3.
+/// Held out (24 starts): best 97.0789508074716, true weights 95.71757862955565 (worse: baked with --allow-worse).
+/// Tuner 0.1.0 at commit 3b38908ccab5ee16dab7376c27d0c9e845c721a4.
 ///
 /// Plant `cartpole`; feature order: upright, centre, effort, fence, energy, spin.
 #[rustfmt::skip]
@@ -18,7 +19,8 @@ pub const CARTPOLE_SWINGUP_FEATURES: [&str; 6] = ["upright", "centre", "effort",
 /// Scenario `cartpole-swingup-lr2`, tuned by cmaes (85 evaluations on 3 start(s), seed 1, libm math).
 /// Fitness (mean true cost): best 88.8015781660021, true weights 226.83047942320505 (60.9 % lower).
 /// Result file: examples/cartpole/results/cartpole-swingup-lr2.json.
-/// Tuner 0.1.0 at commit bcd4e4a8de917cfbd284ba3339c6f303ce1b34d3.
+/// Held out (24 starts): best 90.08981039864557, true weights 226.82573039333025 (60.3 % lower).
+/// Tuner 0.1.0 at commit 3b38908ccab5ee16dab7376c27d0c9e845c721a4.
 ///
 /// Plant `cartpole`; feature order: upright, centre, effort, fence, energy, spin.
 #[rustfmt::skip]

@@ -1,0 +1,155 @@
+//! Issue 12, items 1 and 2: a method's column is its own best, and the held-out check
+//! (`tuner search --validate`) that `tuner bake` enforces.
+
+use host_sim::task::Registry;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+use tuner::reproduce::own_best;
+use tuner::result::SearchResult;
+use tuner::search::{search, start_seed, validate, Problem, Settings};
+
+fn tuner(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .env_remove(tuner::search::KILL_AT_VAR)
+        .output()
+        .expect("tuner runs")
+}
+
+fn dir(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("tuner-validate-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    std::fs::create_dir_all(&d).expect("temp dir");
+    d
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().expect("utf-8 path")
+}
+
+#[test]
+fn a_methods_column_is_its_own_best_even_when_worse_than_the_true_weights() {
+    // One candidate: on finite-horizon seed 1 it is worse than the true weights.
+    let r = search(Settings {
+        budget: 1,
+        ..Settings::paper("finite-horizon")
+    })
+    .unwrap();
+    let best = r.best.as_ref().unwrap().fitness;
+    assert!(best > r.baseline.fitness, "the case needs a worse best");
+    assert_eq!(own_best(&r).unwrap().to_bits(), best.to_bits());
+}
+
+#[test]
+fn the_held_out_check_uses_starts_no_training_seed_draws_and_their_costs() {
+    let settings = Settings {
+        budget: 9,
+        inits: 2,
+        ..Settings::paper("finite-horizon")
+    };
+    let problem = Problem::with_registry(&Registry::car(), &settings).unwrap();
+    let r = search(settings).unwrap();
+    let v = validate(&problem, &r, 5).unwrap();
+    assert_eq!(v.starts.len(), 5);
+    for st in &v.starts {
+        assert!(!r.starts.contains(st), "a training start is held out");
+    }
+    // The numbers are the mean true costs of the two weight vectors on those starts.
+    let test = Problem::on_starts(
+        problem.task.clone(),
+        (0..5)
+            .map(|j| {
+                problem
+                    .task
+                    .sample_start(start_seed(tuner::reproduce::TEST_SEED, j))
+            })
+            .collect(),
+        vec![None; 5],
+        problem.math,
+    );
+    let f = test
+        .fitness(&[r.baseline.weights.clone(), r.best.clone().unwrap().weights])
+        .unwrap();
+    assert_eq!((v.true_weights, v.best), (f[0], f[1]));
+    assert!(validate(&problem, &r, 0).is_err());
+}
+
+#[test]
+fn search_records_the_held_out_check_and_bake_refuses_a_worse_result() {
+    let d = dir("bake");
+    let out = d.join("r.json");
+    let o = tuner(&[
+        "search",
+        "--scenario",
+        "finite-horizon",
+        "--budget",
+        "9",
+        "--validate",
+        "4",
+        "--quiet",
+        "--out",
+        s(&out),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        stdout.contains("held out (4 starts):  true weights"),
+        "{stdout}"
+    );
+    let r = SearchResult::read(&out).unwrap();
+    let v = r.validation.clone().expect("a validation");
+    assert_eq!(v.starts.len(), 4);
+
+    // The same result, its held-out best made worse than the true weights.
+    let mut worse = r.clone();
+    let mut wv = v.clone();
+    wv.best = wv.true_weights * 1.5;
+    worse.validation = Some(wv);
+    let worse_path = d.join("worse.json");
+    std::fs::write(&worse_path, worse.to_json()).unwrap();
+    let (rs, h) = (d.join("t.rs"), d.join("t.h"));
+    let bake = |extra: &[&str], file: &Path| {
+        let mut args = vec!["bake", s(file), "--rust", s(&rs), "--header", s(&h)];
+        args.extend_from_slice(extra);
+        tuner(&args)
+    };
+    let o = bake(&[], &worse_path);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("--allow-worse")
+            && err.contains(&format!("{}", worse.validation.as_ref().unwrap().best)),
+        "{err}"
+    );
+    assert!(!rs.exists() && !h.exists(), "a refused bake wrote files");
+    let o = bake(&["--allow-worse"], &worse_path);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("baked anyway"));
+    assert!(std::fs::read_to_string(&rs)
+        .unwrap()
+        .contains("worse: baked with --allow-worse"));
+
+    // Without a held-out check: baked, with a warning.
+    let mut none = r.clone();
+    none.validation = None;
+    let none_path = d.join("none.json");
+    std::fs::write(&none_path, none.to_json()).unwrap();
+    let o = bake(&[], &none_path);
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no held-out check"));
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_shipped_results_hold_on_held_out_starts() {
+    // Every shipped car result carries a held-out check that its weights pass.
+    for name in ["finite-horizon", "local-opt", "replanning"] {
+        let path = Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("../results")
+            .join(format!("{name}.json"));
+        let r = SearchResult::read(&path).unwrap();
+        let v = r.validation.expect("the shipped result is validated");
+        assert!(v.holds(), "{name}: {} against {}", v.best, v.true_weights);
+        assert_eq!(v.starts.len(), 24);
+    }
+}
