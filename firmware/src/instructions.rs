@@ -93,3 +93,10 @@ pub fn check(clock: &Clock) -> (u64, u64) {
         instructions(end.saturating_sub(start)),
     )
 }
+
+/// Whether the counter check's `counted` agrees with `expected` to within 1 %: only
+/// then do the ticks stand for instructions (QEMU with `-icount shift=0`). Without
+/// `-icount` SysTick follows the host's wall clock and the counts are made up.
+pub fn valid(expected: u64, counted: u64) -> bool {
+    expected.abs_diff(counted) * 100 <= expected
+}

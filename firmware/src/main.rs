@@ -109,7 +109,8 @@ fn main() -> ! {
     let clock = instructions::Clock::start(core.SYST);
     output::header(trace::SCENARIO, trace::OUTCOME, trace::MATH, K, L, N, STEPS);
     let (expected, counted) = instructions::check(&clock);
-    output::counter_check(expected, counted);
+    let valid = instructions::valid(expected, counted);
+    output::counter_check(expected, counted, valid);
 
     let mut counts = [0u64; STEPS];
     let mut matching = 0;
@@ -154,15 +155,21 @@ fn main() -> ! {
             fault,
             host: step.control,
             host_fault: step.fault,
-            instructions: *count,
+            instructions: valid.then_some(*count),
             matches,
         });
     }
 
     // Hidden from the optimizer, which would otherwise unroll the sort for this length.
-    let (median, max) = median_and_max(core::hint::black_box(&mut counts[..]));
+    let counts = median_and_max(core::hint::black_box(&mut counts[..]));
     program_stack = program_stack.max(stack::high_water());
-    output::summary(median, max, step_stack, program_stack, matching, STEPS);
+    output::summary(
+        valid.then_some(counts),
+        step_stack,
+        program_stack,
+        matching,
+        STEPS,
+    );
     exit(matching == STEPS)
 }
 

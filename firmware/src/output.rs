@@ -13,6 +13,12 @@
 //! result: <matching> of <S> controls bit-identical
 //! ```
 //!
+//! When the counter check disagrees by more than 1 % (QEMU run without
+//! `-icount shift=0`), a line `counter check: FAILED ...` follows the counter check, the
+//! step lines have no `instructions <n>` and the summary's first line is
+//! `instructions per step: not valid (the counter check failed)`; the controls are
+//! still checked and the exit status still says whether they all matched.
+//!
 //! A plant program (feature `plant`) prints the same lines but the header and the steps,
 //! which name its sizes and its control entries (`<u_i bits>` for each control entry,
 //! then each entry's name and decimal value):
@@ -42,8 +48,9 @@ pub struct StepLine {
     pub host: Control,
     /// The host planner's error, if it refused.
     pub host_fault: Option<Error>,
-    /// Instructions the step took.
-    pub instructions: u64,
+    /// Instructions the step took; `None` when the counter check failed (the counts
+    /// would be made up, and are not printed).
+    pub instructions: Option<u64>,
     /// Whether control and fault equal the host's bit for bit.
     pub matches: bool,
 }
@@ -66,8 +73,9 @@ pub struct PlantStepLine<'a> {
     pub host: &'a [f32],
     /// The host planner's error, if it refused.
     pub host_fault: Option<Error>,
-    /// Instructions the step took.
-    pub instructions: u64,
+    /// Instructions the step took; `None` when the counter check failed (the counts
+    /// would be made up, and are not printed).
+    pub instructions: Option<u64>,
     /// Whether control and fault equal the host's bit for bit.
     pub matches: bool,
 }
@@ -108,6 +116,13 @@ pub enum Fatal<'a> {
     PeripheralsTaken,
 }
 
+/// The line after a failed counter check.
+const INVALID: &str = "counter check: FAILED, off by more than 1 %: instruction counts are not \
+     valid (QEMU without `-icount shift=0`?), none are printed";
+
+/// The summary's first line when the counter check failed.
+const NOT_VALID: &str = "instructions per step: not valid (the counter check failed)";
+
 #[cfg(not(feature = "defmt"))]
 mod imp {
     use super::Fatal;
@@ -144,24 +159,39 @@ mod imp {
         ));
     }
 
-    pub fn counter_check(expected: u64, counted: u64) {
+    pub fn counter_check(expected: u64, counted: u64, valid: bool) {
         line(format_args!(
             "counter check: {expected} instructions counted as {counted}"
         ));
+        if !valid {
+            line(format_args!("{}", super::INVALID));
+        }
+    }
+
+    /// ` instructions <n>`, or nothing when the counts are not valid.
+    struct Count(Option<u64>);
+
+    impl core::fmt::Display for Count {
+        fn fmt(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+            match self.0 {
+                Some(n) => write!(f, " instructions {n}"),
+                None => Ok(()),
+            }
+        }
     }
 
     #[cfg(not(feature = "plant"))]
     pub fn step(s: &StepLine) {
         let verdict = if s.matches { "ok" } else { "MISMATCH" };
         line(format_args!(
-            "step {} t {} control {:08x} {:08x} acc {} steer {} instructions {} {verdict}{}",
+            "step {} t {} control {:08x} {:08x} acc {} steer {}{} {verdict}{}",
             s.index,
             s.t,
             s.control.acc.to_bits(),
             s.control.steer.to_bits(),
             Decimal(s.control.acc),
             Decimal(s.control.steer),
-            s.instructions,
+            Count(s.instructions),
             Mismatch(s),
         ));
     }
@@ -199,12 +229,12 @@ mod imp {
     pub fn plant_step(s: &PlantStepLine<'_>) {
         let verdict = if s.matches { "ok" } else { "MISMATCH" };
         line(format_args!(
-            "step {} t {} control{}{} instructions {} {verdict}{}",
+            "step {} t {} control{}{}{} {verdict}{}",
             s.index,
             s.t,
             Bits(s.control),
             Named(s.names, s.control),
-            s.instructions,
+            Count(s.instructions),
             PlantMismatch(s),
         ));
     }
@@ -281,16 +311,18 @@ mod imp {
     }
 
     pub fn summary(
-        median: u64,
-        max: u64,
+        counts: Option<(u64, u64)>,
         step_stack: usize,
         program_stack: usize,
         matching: usize,
         steps: usize,
     ) {
-        line(format_args!(
-            "instructions per step: median {median} max {max}"
-        ));
+        match counts {
+            Some((median, max)) => line(format_args!(
+                "instructions per step: median {median} max {max}"
+            )),
+            None => line(format_args!("{}", super::NOT_VALID)),
+        }
         line(format_args!(
             "stack high-water: step {step_stack} bytes program {program_stack} bytes"
         ));
@@ -338,25 +370,40 @@ mod imp {
         );
     }
 
-    pub fn counter_check(expected: u64, counted: u64) {
+    pub fn counter_check(expected: u64, counted: u64, valid: bool) {
         defmt::println!(
             "counter check: {=u64} instructions counted as {=u64}",
             expected,
             counted
         );
+        if !valid {
+            defmt::println!("{=str}", super::INVALID);
+        }
+    }
+
+    /// `instructions <n>`, or a note that the counts are not valid.
+    struct Count(Option<u64>);
+
+    impl defmt::Format for Count {
+        fn format(&self, f: defmt::Formatter<'_>) {
+            match self.0 {
+                Some(n) => defmt::write!(f, "instructions {=u64}", n),
+                None => defmt::write!(f, "instructions not valid"),
+            }
+        }
     }
 
     #[cfg(not(feature = "plant"))]
     pub fn step(s: &StepLine) {
         if s.matches {
             defmt::println!(
-                "step {=usize} t {=u32} control {=u32:08x} {=u32:08x} acc {=f32} steer {=f32} instructions {=u64} ok",
-                s.index, s.t, s.control.acc.to_bits(), s.control.steer.to_bits(), s.control.acc, s.control.steer, s.instructions
+                "step {=usize} t {=u32} control {=u32:08x} {=u32:08x} acc {=f32} steer {=f32} {} ok",
+                s.index, s.t, s.control.acc.to_bits(), s.control.steer.to_bits(), s.control.acc, s.control.steer, Count(s.instructions)
             );
         } else {
             defmt::println!(
-                "step {=usize} t {=u32} control {=u32:08x} {=u32:08x} acc {=f32} steer {=f32} instructions {=u64} MISMATCH host {=u32:08x} {=u32:08x} fault {} host fault {}",
-                s.index, s.t, s.control.acc.to_bits(), s.control.steer.to_bits(), s.control.acc, s.control.steer, s.instructions,
+                "step {=usize} t {=u32} control {=u32:08x} {=u32:08x} acc {=f32} steer {=f32} {} MISMATCH host {=u32:08x} {=u32:08x} fault {} host fault {}",
+                s.index, s.t, s.control.acc.to_bits(), s.control.steer.to_bits(), s.control.acc, s.control.steer, Count(s.instructions),
                 s.host.acc.to_bits(), s.host.steer.to_bits(), s.fault, s.host_fault
             );
         }
@@ -391,37 +438,39 @@ mod imp {
         let control = control.get(..n).unwrap_or(&[]);
         if s.matches {
             defmt::println!(
-                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} instructions {=u64} ok",
+                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} {} ok",
                 s.index,
                 s.t,
                 control,
                 s.names,
                 s.control,
-                s.instructions
+                Count(s.instructions)
             );
         } else {
             let (host, m) = bits(s.host);
             let host = host.get(..m).unwrap_or(&[]);
             defmt::println!(
-                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} instructions {=u64} MISMATCH host {=[?]:08x} fault {} host fault {}",
-                s.index, s.t, control, s.names, s.control, s.instructions, host, s.fault, s.host_fault
+                "step {=usize} t {=u32} control {=[?]:08x} {=[?]} {=[?]} {} MISMATCH host {=[?]:08x} fault {} host fault {}",
+                s.index, s.t, control, s.names, s.control, Count(s.instructions), host, s.fault, s.host_fault
             );
         }
     }
 
     pub fn summary(
-        median: u64,
-        max: u64,
+        counts: Option<(u64, u64)>,
         step_stack: usize,
         program_stack: usize,
         matching: usize,
         steps: usize,
     ) {
-        defmt::println!(
-            "instructions per step: median {=u64} max {=u64}",
-            median,
-            max
-        );
+        match counts {
+            Some((median, max)) => defmt::println!(
+                "instructions per step: median {=u64} max {=u64}",
+                median,
+                max
+            ),
+            None => defmt::println!("{=str}", super::NOT_VALID),
+        }
         defmt::println!(
             "stack high-water: step {=usize} bytes program {=usize} bytes",
             step_stack,

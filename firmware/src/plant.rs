@@ -58,7 +58,8 @@ where
     let clock = instructions::Clock::start(core.SYST);
     output::plant_header(&trace.header);
     let (expected, counted) = instructions::check(&clock);
-    output::counter_check(expected, counted);
+    let valid = instructions::valid(expected, counted);
+    output::counter_check(expected, counted, valid);
 
     let steps = trace
         .times
@@ -103,16 +104,22 @@ where
             fault,
             host,
             host_fault: *host_fault,
-            instructions: *count,
+            instructions: valid.then_some(*count),
             matches,
         });
     }
 
     // Hidden from the optimizer, which would otherwise unroll the sort for this length.
-    let (median, max) = median_and_max(core::hint::black_box(&mut counts[..total]));
+    let counts = median_and_max(core::hint::black_box(&mut counts[..total]));
     program_stack = program_stack.max(stack::high_water());
     let steps = trace.header.steps;
-    output::summary(median, max, step_stack, program_stack, matching, steps);
+    output::summary(
+        valid.then_some(counts),
+        step_stack,
+        program_stack,
+        matching,
+        steps,
+    );
     exit(matching == steps && total == steps)
 }
 
