@@ -45,6 +45,39 @@
 //! assert!(u.steer.abs() < 1e-3, "the true cost keeps to the centre lane");
 //! ```
 //!
+//! On a microcontroller, put the planner in a `static`: it holds every buffer of the
+//! step (a few hundred bytes to kilobytes), which then lives in RAM's `.data`/`.bss`
+//! rather than on the stack, and [`Mpc::new`] is a `const fn`, so it is built at compile
+//! time. With `cortex-m-rt`, a `static mut` declared inside `#[entry]` is handed out as a
+//! `&'static mut`, without `unsafe` (the repository's `examples/quickstart-m4f` is a
+//! complete firmware):
+//!
+//! ```rust,ignore
+//! // Firmware only (cortex-m-rt); not compiled here.
+//! #[cortex_m_rt::entry]
+//! fn main() -> ! {
+//!     static mut PLANNER: Planner<5, 3, 1> =
+//!         Planner::new(Model::paper(1.0), Driving::paper(), Config::paper());
+//!     let planner: &'static mut Planner<5, 3, 1> = PLANNER;
+//!     loop {
+//!         let obs = read_sensors();
+//!         let u = planner.step(&obs, &WEIGHTS).unwrap_or_else(|fault| fault.control);
+//!         apply(u);
+//!     }
+//! }
+//! ```
+//!
+//! The `static` itself compiles anywhere, this doc-test on the host included:
+//!
+//! ```
+//! use mpc_core::{Config, Driving, Model, Planner};
+//!
+//! // Built at compile time: no run-time initialization, no stack.
+//! static PLANNER_TEMPLATE: Planner<5, 3, 1> =
+//!     Planner::new(Model::paper(1.0), Driving::paper(), Config::paper());
+//! assert!(core::mem::size_of_val(&PLANNER_TEMPLATE) < 4096);
+//! ```
+//!
 //! A plant of your own goes through the same planner; see [`autodiff`] for a complete
 //! example and the repository's `examples/` for one that goes through the simulator, the
 //! tuner and the firmware.
