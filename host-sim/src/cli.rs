@@ -2,20 +2,26 @@
 //! registers: a user's crate gets the same commands for its own plant with a main of
 //! one line, `fn main() -> ExitCode { host_sim::cli::main(Registry::car().with::<MyPlant>(&[])) }`.
 
-use crate::report::{read_result_weights, summary, WeightSpec};
+use crate::report::{read_result_replay, read_result_weights, summary, ResultReplay, WeightSpec};
 use crate::scenario::Scenario;
-use crate::task::{Registry, Task, TaskRollout, TaskRun};
-use crate::world::{run, sample_start, wind_sequence, MathChoice, Run};
-use clap::{Parser, Subcommand};
+use crate::task::{start_seed, Registry, Task, TaskRollout, TaskRun};
+use crate::world::{run, wind_sequence, MathChoice, Run};
+use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write as _;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
+
+/// The version line of `--version`: the crate's version and the git commit it was built
+/// from.
+pub const VERSION: &str = env!("OCD_VERSION");
 
 #[derive(Parser, Debug)]
 #[command(
     name = "host-sim",
-    version,
-    about = "Closed-loop rollouts of the ocd-mpc controller"
+    version = VERSION,
+    about = "Closed-loop rollouts of the ocd-mpc controller",
+    after_help = "Exit status: 0 success (also when a reader closes standard output), \
+                  1 failure, 2 usage error."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -40,6 +46,27 @@ enum Command {
     Trace(TraceArgs),
 }
 
+/// The math a firmware trace can be recorded in (the firmware computes in f32).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, ValueEnum)]
+enum TraceMath {
+    /// `libm` in `f32`.
+    Libm,
+    /// micromath `sin`/`cos`, libm `exp`, in `f32`.
+    Mixed,
+    /// micromath everywhere, in `f32`.
+    Fast,
+}
+
+impl TraceMath {
+    fn choice(self) -> MathChoice {
+        match self {
+            TraceMath::Libm => MathChoice::Libm,
+            TraceMath::Mixed => MathChoice::Mixed,
+            TraceMath::Fast => MathChoice::Fast,
+        }
+    }
+}
+
 #[derive(Parser, Debug)]
 struct TraceArgs {
     /// A built-in scenario (`host-sim list`) or a TOML file.
@@ -48,16 +75,19 @@ struct TraceArgs {
     /// Cost weights: `true`, `paper`, a comma-separated list, or a tuner result .json.
     #[arg(long, default_value = "true")]
     weights: String,
-    /// The controller's math: libm, mixed or fast (the firmware computes in f32).
-    #[arg(long, default_value = "libm")]
-    math: String,
+    /// The controller's math.
+    #[arg(long, value_enum, default_value_t = TraceMath::Libm)]
+    math: TraceMath,
     /// The outcome to record (a hypothesis name such as `A`; default: the first; the car
     /// only).
     #[arg(long)]
     outcome: Option<String>,
     /// Where to write the trace (`-` for standard output).
-    #[arg(long)]
+    #[arg(short, long)]
     out: String,
+    /// Print nothing but the trace and errors.
+    #[arg(short, long)]
+    quiet: bool,
 }
 
 #[derive(Parser, Debug)]
@@ -65,11 +95,13 @@ struct RunArgs {
     /// A built-in scenario (`host-sim list`) or a TOML file.
     #[arg(long)]
     scenario: String,
-    /// Cost weights: `true`, `paper`, a comma-separated list, or a tuner result .json.
+    /// Cost weights: `true`, `paper`, a comma-separated list, or a tuner result .json
+    /// (whose own starts, wind and math are replayed unless --seed or --start is given).
     #[arg(long, default_value = "true")]
     weights: String,
-    /// Sample the start from the scenario's distribution with this seed (default: the
-    /// nominal start). Also seeds the wind.
+    /// Start from the tuner's first training start of `tuner search --seed K` (the
+    /// task's start sampled with seed `start_seed(K, 0)`, which also seeds the wind)
+    /// [default: the nominal start, or a result file's own starts].
     #[arg(long, conflicts_with = "start")]
     seed: Option<u64>,
     /// Start from this state (the car: px,py,v,h; another plant: its state entries).
@@ -78,18 +110,86 @@ struct RunArgs {
     /// Blow the scenario's wind (scenario 4).
     #[arg(long)]
     wind: bool,
-    /// The controller's math: libm, mixed, fast or f64.
-    #[arg(long, default_value = "libm")]
-    math: String,
-    /// Write the whole rollout as JSON to this file (`-` for standard output).
+    /// The controller's math [default: libm, or a replayed result file's].
+    #[arg(long, value_enum)]
+    math: Option<MathChoice>,
+    /// Write the whole rollout as JSON to this file (`-` for standard output: then
+    /// standard output carries the JSON alone and every word goes to standard error).
     #[arg(long)]
     json: Option<String>,
     /// Draw the rollout (road, paths, cost heatmap) to this .svg or .png file.
     #[arg(long)]
-    plot: Option<std::path::PathBuf>,
-    /// With --plot: also run the scenario's true weights and draw both side by side.
+    plot: Option<PathBuf>,
+    /// Also run the scenario's true weights from the same start: print their true cost,
+    /// and with --plot draw both side by side.
     #[arg(long)]
     compare_true: bool,
+    /// Print nothing but data (--json -) and errors.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// Why a command failed, and so its exit code ([`exit_code`]).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum CliError {
+    /// The command line asks for something that cannot be done (a picture format that
+    /// does not exist, an output in a missing folder, flags that contradict each
+    /// other): exit code 2, like the usage errors clap finds.
+    Usage(String),
+    /// The command failed while working (or a file it reads is bad): exit code 1.
+    Failure(String),
+}
+
+impl From<String> for CliError {
+    fn from(e: String) -> Self {
+        CliError::Failure(e)
+    }
+}
+
+impl From<&str> for CliError {
+    fn from(e: &str) -> Self {
+        CliError::Failure(e.to_owned())
+    }
+}
+
+fn usage(e: impl Into<String>) -> CliError {
+    CliError::Usage(e.into())
+}
+
+/// Refuses, before any work, an output file that cannot be written: a directory, or a
+/// path in a folder that does not exist.
+pub fn check_output_path(flag: &str, path: &Path) -> Result<(), CliError> {
+    if path.is_dir() {
+        return Err(usage(format!("{flag} {}: is a directory", path.display())));
+    }
+    let folder = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    if !folder.is_dir() {
+        return Err(usage(format!(
+            "{flag} {}: no folder {}",
+            path.display(),
+            folder.display()
+        )));
+    }
+    Ok(())
+}
+
+/// Refuses, before any work, a picture path that is not an `.svg` or `.png` file in an
+/// existing folder.
+fn check_plot_path(path: &Path) -> Result<(), CliError> {
+    let ext = path
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext != "svg" && ext != "png" {
+        return Err(usage(format!(
+            "--plot {}: the picture must be an .svg or .png file",
+            path.display()
+        )));
+    }
+    check_output_path("--plot", path)
 }
 
 /// The error [`print_out`] returns when standard output is a pipe whose reader has
@@ -114,15 +214,21 @@ pub fn print_out(text: &str) -> Result<(), String> {
         })
 }
 
-/// The exit code of a command line that ended with `result`: 0 on success and after a
-/// closed standard output ([`STDOUT_CLOSED`], nothing printed), otherwise 1 after
-/// printing `<program>: <error>` to standard error.
-pub fn exit_code(program: &str, result: Result<(), String>) -> ExitCode {
+/// The exit code of a command line that ended with `result`, the table both tools
+/// document: 0 on success and after a closed standard output ([`STDOUT_CLOSED`],
+/// nothing printed); otherwise `error: <message>` on standard error and 2 for a
+/// [`CliError::Usage`], 1 for a [`CliError::Failure`] (clap's own usage errors exit 2
+/// too).
+pub fn exit_code(result: Result<(), CliError>) -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
-        Err(e) if e == STDOUT_CLOSED => ExitCode::SUCCESS,
-        Err(e) => {
-            eprintln!("{program}: {e}");
+        Err(CliError::Failure(e)) if e == STDOUT_CLOSED => ExitCode::SUCCESS,
+        Err(CliError::Usage(e)) => {
+            eprintln!("error: {e}");
+            ExitCode::from(2)
+        }
+        Err(CliError::Failure(e)) => {
+            eprintln!("error: {e}");
             ExitCode::FAILURE
         }
     }
@@ -132,10 +238,10 @@ pub fn exit_code(program: &str, result: Result<(), String>) -> ExitCode {
 /// and scenarios of `registry`.
 pub fn main(registry: Registry) -> ExitCode {
     let cli = Cli::parse();
-    exit_code("host-sim", execute(&registry, cli))
+    exit_code(execute(&registry, cli))
 }
 
-fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
+fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::List => {
             for name in registry.builtin_names() {
@@ -145,22 +251,202 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             Ok(())
         }
         Command::Show { scenario } => {
-            let s = registry.load(&scenario).map_err(|e| e.to_string())?;
-            print_out(&s.to_toml())
+            let s = registry.load(&scenario).map_err(|e| usage(e.to_string()))?;
+            Ok(print_out(&s.to_toml())?)
         }
         Command::Run(args) => {
-            let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
+            // Every argument is checked before the first rollout.
+            if let Some(p) = &args.plot {
+                check_plot_path(p)?;
+            }
+            if let Some(j) = args.json.as_deref().filter(|j| *j != "-") {
+                check_output_path("--json", Path::new(j))?;
+            }
+            let task = registry
+                .load(&args.scenario)
+                .map_err(|e| usage(e.to_string()))?;
+            let plan = run_plan(task.as_ref(), &args)?;
             match task.car() {
-                Some(sc) => run_command(sc, args),
-                None => run_task(task, args),
+                Some(sc) => run_command(sc, task.as_ref(), &args, &plan),
+                None => run_task(task.as_ref(), &args, &plan),
             }
         }
         Command::Trace(args) => {
-            let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
-            match task.car() {
+            if args.out != "-" {
+                check_output_path("--out", Path::new(&args.out))?;
+            }
+            let task = registry
+                .load(&args.scenario)
+                .map_err(|e| usage(e.to_string()))?;
+            Ok(match task.car() {
                 Some(sc) => trace_command(sc, args),
                 None => plant_trace_command(task.as_ref(), args),
+            }?)
+        }
+    }
+}
+
+/// What `host-sim run` will do, decided from its arguments before any rollout.
+struct RunPlan {
+    weights: Vec<f64>,
+    weights_name: String,
+    math: MathChoice,
+    /// The starts and their wind seeds; the first is the one summarized, drawn and
+    /// written.
+    starts: Vec<(Vec<f32>, Option<u64>)>,
+    /// The result file whose starts are replayed.
+    replay: Option<ResultReplay>,
+}
+
+fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
+    let (weights, weights_name) = match task.car() {
+        Some(sc) => WeightSpec::parse(&args.weights)
+            .and_then(|w| w.resolve(sc))
+            .map_err(usage)?,
+        None => task_weights(task, &args.weights).map_err(usage)?,
+    };
+    if args.wind && !task.has_wind() {
+        return Err(usage(format!("--wind: plant {} has no wind", task.plant())));
+    }
+    if args.compare_true && weights == task.true_weights() {
+        return Err(usage(
+            "--compare-true: the weights are the scenario's true weights already \
+             (the comparison would run the same rollout twice)",
+        ));
+    }
+    let replay = if args.weights.ends_with(".json") && args.seed.is_none() && args.start.is_none() {
+        let r = read_result_replay(Path::new(&args.weights)).map_err(usage)?;
+        if let Some(s) = r.scenario.as_deref() {
+            if s != args.scenario && s != task.name() {
+                return Err(usage(format!(
+                    "--weights {}: the result was tuned on scenario {s}, not {}; pass --seed \
+                     or --start to run its weights from a start of your own",
+                    args.weights, args.scenario
+                )));
             }
+        }
+        if args.wind && !r.wind {
+            return Err(usage(format!(
+                "--wind: {} was tuned without wind; pass --seed or --start to run its \
+                 weights in the wind",
+                args.weights
+            )));
+        }
+        for s in &r.starts {
+            task.check_start(s)
+                .map_err(|e| usage(format!("{}: start {s:?}: {e}", args.weights)))?;
+        }
+        Some(r)
+    } else {
+        None
+    };
+    let math = args
+        .math
+        .or(replay.as_ref().map(|r| r.math))
+        .unwrap_or_default();
+    let starts = if let Some(r) = &replay {
+        r.starts
+            .iter()
+            .enumerate()
+            .map(|(j, s)| (s.clone(), r.wind.then(|| start_seed(r.seed, j))))
+            .collect()
+    } else if let Some(s) = &args.start {
+        if task.car().is_some() && s.len() != 4 {
+            return Err(usage("--start needs px,py,v,h"));
+        }
+        task.check_start(s)
+            .map_err(|e| usage(format!("--start: {e}")))?;
+        vec![(s.clone(), args.wind.then_some(0))]
+    } else if let Some(k) = args.seed {
+        let seed = start_seed(k, 0);
+        vec![(task.sample_start(seed), args.wind.then_some(seed))]
+    } else {
+        vec![(task.nominal_start(), args.wind.then_some(0))]
+    };
+    Ok(RunPlan {
+        weights,
+        weights_name,
+        math,
+        starts,
+        replay,
+    })
+}
+
+/// The lines `run` adds to the summary: the true weights' cost (`--compare-true`) and
+/// the replayed result's fitness.
+fn run_notes(
+    task: &dyn Task,
+    args: &RunArgs,
+    plan: &RunPlan,
+    cost: f64,
+    true_cost: Option<f64>,
+) -> Result<String, CliError> {
+    use std::fmt::Write as _;
+    let mut out = String::new();
+    if let Some(t) = true_cost {
+        let _ = writeln!(
+            out,
+            "true weights from the same start: true cost {t} (these weights: {cost})"
+        );
+    }
+    if let Some(r) = &plan.replay {
+        let n = plan.starts.len();
+        let _ = writeln!(
+            out,
+            "replaying the {n} start(s) of {} (seed {}{}, math {}); the summary above is of \
+             start 0",
+            args.weights,
+            r.seed,
+            if r.wind { ", wind" } else { "" },
+            plan.math.name()
+        );
+        let mut sum = 0.0f64;
+        for (j, (start, wind_seed)) in plan.starts.iter().enumerate() {
+            let mut run = TaskRun::new(&plan.weights, start);
+            run.math = plan.math;
+            run.wind_seed = *wind_seed;
+            let c = task
+                .rollout(&run)
+                .map_err(|e| format!("start {j}: {e}"))?
+                .true_cost;
+            let shown: Vec<String> = start.iter().map(|x| format!("{x}")).collect();
+            let _ = writeln!(out, "  start {j} [{}]: true cost {c}", shown.join(", "));
+            sum += c;
+        }
+        let fitness = sum / n as f64;
+        let verdict = if fitness.to_bits() == r.fitness.to_bits() {
+            "reproduced bit for bit".to_owned()
+        } else if plan.math != r.math {
+            format!(
+                "differs: math {}, the result's is {}",
+                plan.math.name(),
+                r.math.name()
+            )
+        } else {
+            "differs".to_owned()
+        };
+        let _ = writeln!(
+            out,
+            "fitness (mean true cost over the {n} starts): {fitness}"
+        );
+        let _ = writeln!(out, "the result's best fitness: {} ({verdict})", r.fitness);
+    }
+    Ok(out)
+}
+
+/// Where `run`'s words go: standard error when standard output carries the JSON,
+/// nowhere with --quiet.
+fn sayer(args: &RunArgs) -> impl Fn(String) -> Result<(), String> {
+    let json_to_stdout = args.json.as_deref() == Some("-");
+    let quiet = args.quiet;
+    move |text: String| {
+        if quiet {
+            Ok(())
+        } else if json_to_stdout {
+            eprint!("{text}");
+            Ok(())
+        } else {
+            print_out(&text)
         }
     }
 }
@@ -198,52 +484,42 @@ fn task_weights(task: &dyn Task, spec: &str) -> Result<(Vec<f64>, String), Strin
 }
 
 /// `host-sim run` for a plant other than the car.
-fn run_task(task: Arc<dyn Task>, args: RunArgs) -> Result<(), String> {
-    let (weights, weights_name) = task_weights(task.as_ref(), &args.weights)?;
-    let math = MathChoice::from_name(&args.math)
-        .ok_or_else(|| format!("--math {:?}: expected libm, mixed or fast", args.math))?;
-    let start = match (&args.start, args.seed) {
-        (Some(s), _) => s.clone(),
-        (None, Some(seed)) => task.sample_start(seed),
-        (None, None) => task.nominal_start(),
-    };
-    task.check_start(&start)
-        .map_err(|e| format!("--start: {e}"))?;
-    let mut run = TaskRun::new(&weights, &start);
-    run.math = math;
+fn run_task(task: &dyn Task, args: &RunArgs, plan: &RunPlan) -> Result<(), CliError> {
+    let (start, wind_seed) = &plan.starts[0];
+    let mut run = TaskRun::new(&plan.weights, start);
+    run.math = plan.math;
     run.record = true;
-    if args.wind {
-        return Err(format!("--wind: plant {} has no wind", task.plant()));
-    }
+    run.wind_seed = *wind_seed;
     let rollout = task.rollout(&run).map_err(|e| e.to_string())?;
-    let json_to_stdout = args.json.as_deref() == Some("-");
-    let mut text = String::new();
-    task_summary(task.as_ref(), &rollout, &weights_name, &mut text);
-    let say = |text: String| {
-        if json_to_stdout {
-            eprint!("{text}");
-            Ok(())
-        } else {
-            print_out(&text)
-        }
+    let tw = task.true_weights();
+    let baseline = if args.compare_true {
+        let mut t = run;
+        t.weights = &tw;
+        Some(task.rollout(&t).map_err(|e| e.to_string())?)
+    } else {
+        None
     };
+    let mut text = String::new();
+    task_summary(task, &rollout, &plan.weights_name, &mut text);
+    text += &run_notes(
+        task,
+        args,
+        plan,
+        rollout.true_cost,
+        baseline.as_ref().map(|b| b.true_cost),
+    )?;
+    let say = sayer(args);
     say(text)?;
-    let note = |line: String| say(line + "\n");
     if let Some(path) = &args.plot {
-        let baseline;
-        let mut panels: Vec<(&str, &TaskRollout)> = vec![(weights_name.as_str(), &rollout)];
-        if args.compare_true {
-            let tw = task.true_weights();
-            let mut t = run;
-            t.weights = &tw;
-            baseline = task.rollout(&t).map_err(|e| e.to_string())?;
-            panels.insert(0, ("true cost", &baseline));
+        let mut panels: Vec<(&str, &TaskRollout)> = vec![(plan.weights_name.as_str(), &rollout)];
+        if let Some(b) = &baseline {
+            panels.insert(0, ("true cost", b));
         }
-        crate::series::draw_task(task.as_ref(), &panels, path).map_err(|e| e.to_string())?;
-        note(format!("wrote {}", path.display()))?;
+        crate::series::draw_task(task, &panels, path).map_err(|e| e.to_string())?;
+        say(format!("wrote {}\n", path.display()))?;
     }
     if let Some(path) = &args.json {
-        write_json(&rollout, path, note)?;
+        write_json(&rollout, path, |line| say(line + "\n"))?;
     }
     Ok(())
 }
@@ -272,11 +548,11 @@ fn task_summary(task: &dyn Task, r: &TaskRollout, weights_name: &str, out: &mut 
         r.feature_names.join(", "),
         r.weights
             .iter()
-            .map(|w| format!("{w:.4}"))
+            .map(|w| format!("{w}"))
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let _ = writeln!(out, "true cost: {:.6}", r.true_cost);
+    let _ = writeln!(out, "true cost: {}", r.true_cost);
     for o in &r.outcomes {
         let mut totals = vec![0.0f64; r.feature_names.len()];
         for s in &o.steps {
@@ -318,13 +594,14 @@ fn task_summary(task: &dyn Task, r: &TaskRollout, weights_name: &str, out: &mut 
 
 fn trace_command(scenario: &Scenario, args: TraceArgs) -> Result<(), String> {
     let (weights, _) = WeightSpec::parse(&args.weights)?.resolve(scenario)?;
-    let math = MathChoice::from_name(&args.math)
-        .ok_or_else(|| format!("--math {:?}: expected libm, mixed or fast", args.math))?;
+    let math = args.math.choice();
     let trace = crate::trace::Trace::record(scenario, &weights, math, args.outcome.as_deref())
         .map_err(|e| e.to_string())?;
     let mut command = format!(
         "host-sim trace --scenario {} --weights {} --math {}",
-        args.scenario, args.weights, args.math
+        args.scenario,
+        args.weights,
+        math.name()
     );
     if let Some(outcome) = &args.outcome {
         command.push_str(&format!(" --outcome {outcome}"));
@@ -334,6 +611,9 @@ fn trace_command(scenario: &Scenario, args: TraceArgs) -> Result<(), String> {
         print_out(&text)
     } else {
         std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
+        if args.quiet {
+            return Ok(());
+        }
         print_out(&format!(
             "wrote {} ({} steps of outcome {})\n",
             args.out,
@@ -365,8 +645,7 @@ fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
         ));
     }
     let (weights, _) = task_weights(task, &args.weights)?;
-    let math = MathChoice::from_name(&args.math)
-        .ok_or_else(|| format!("--math {:?}: expected libm, mixed or fast", args.math))?;
+    let math = args.math.choice();
     let trace =
         crate::trace::PlantTrace::record(task, &weights, math).map_err(|e| e.to_string())?;
     let command = format!(
@@ -374,13 +653,16 @@ fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
         program_name(),
         args.scenario,
         args.weights,
-        args.math
+        math.name()
     );
     let text = trace.to_text(&command);
     if args.out == "-" {
         print_out(&text)
     } else {
         std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
+        if args.quiet {
+            return Ok(());
+        }
         print_out(&format!(
             "wrote {} ({} steps of plant {})\n",
             args.out,
@@ -390,62 +672,52 @@ fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
     }
 }
 
-fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
-    let spec = WeightSpec::parse(&args.weights)?;
-    let (weights, weights_name) = spec.resolve(scenario)?;
-    let math = MathChoice::from_name(&args.math)
-        .ok_or_else(|| format!("--math {:?}: expected libm, mixed, fast or f64", args.math))?;
-    let start = match (&args.start, args.seed) {
-        (Some(s), _) => {
-            let s: [f32; 4] = s
-                .as_slice()
-                .try_into()
-                .map_err(|_| "--start needs px,py,v,h".to_owned())?;
-            if !s.iter().all(|x| x.is_finite()) {
-                return Err("--start: every component must be finite".into());
-            }
-            scenario
-                .check_start(&s)
-                .map_err(|e| format!("--start: {e}"))?;
-            s
-        }
-        (None, Some(seed)) => sample_start(scenario, seed),
-        (None, None) => scenario.robot.start.nominal(),
-    };
-    let wind = args
-        .wind
-        .then(|| wind_sequence(scenario, args.seed.unwrap_or(0)));
-    let mut r = Run::new(scenario, &weights, start);
-    r.math = math;
+fn run_command(
+    scenario: &Scenario,
+    task: &dyn Task,
+    args: &RunArgs,
+    plan: &RunPlan,
+) -> Result<(), CliError> {
+    let (start, wind_seed) = &plan.starts[0];
+    let start: [f32; 4] = start
+        .as_slice()
+        .try_into()
+        .map_err(|_| usage("--start needs px,py,v,h"))?;
+    let wind = wind_seed.map(|s| wind_sequence(scenario, s));
+    let mut r = Run::new(scenario, &plan.weights, start);
+    r.math = plan.math;
     r.wind = wind.as_deref();
     r.record = true;
     let rollout = run(&r).map_err(|e| e.to_string())?;
-    // With `--json -` standard output carries the JSON alone; words go to stderr.
-    let json_to_stdout = args.json.as_deref() == Some("-");
-    let say = |text: String| {
-        if json_to_stdout {
-            eprint!("{text}");
-            Ok(())
-        } else {
-            print_out(&text)
-        }
+    let baseline = if args.compare_true {
+        let mut t = r;
+        t.weights = &scenario.true_weights;
+        Some(run(&t).map_err(|e| e.to_string())?)
+    } else {
+        None
     };
-    say(summary(scenario, &rollout, &weights_name))?;
+    let mut text = summary(scenario, &rollout, &plan.weights_name);
+    text += &run_notes(
+        task,
+        args,
+        plan,
+        rollout.true_cost,
+        baseline.as_ref().map(|b| b.true_cost),
+    )?;
+    // With `--json -` standard output carries the JSON alone; words go to stderr.
+    let say = sayer(args);
+    say(text)?;
     if let Some(path) = &args.plot {
         let mut panels = vec![crate::plot::Panel {
-            title: weights_name.clone(),
+            title: plan.weights_name.clone(),
             rollout: &rollout,
         }];
-        let baseline;
-        if args.compare_true {
-            let mut t = r;
-            t.weights = &scenario.true_weights;
-            baseline = run(&t).map_err(|e| e.to_string())?;
+        if let Some(b) = &baseline {
             panels.insert(
                 0,
                 crate::plot::Panel {
                     title: "true cost".into(),
-                    rollout: &baseline,
+                    rollout: b,
                 },
             );
         }
@@ -457,6 +729,7 @@ fn run_command(scenario: &Scenario, args: RunArgs) -> Result<(), String> {
     }
     Ok(())
 }
+
 /// Writes a rollout as JSON to `path` (`-`: standard output, the JSON alone) and says
 /// where through `say` otherwise.
 fn write_json(

@@ -104,6 +104,81 @@ pub fn read_result_weights(path: &std::path::Path) -> Result<(Vec<f64>, Option<S
     Ok((w, scenario))
 }
 
+/// What `host-sim run --weights result.json` replays of a tuner result file: the starts
+/// its fitness was measured on, their wind and math, and the best fitness they gave.
+#[derive(Clone, Debug, PartialEq)]
+pub struct ResultReplay {
+    /// The scenario the result was tuned on, as the tuner was given it.
+    pub scenario: Option<String>,
+    /// The result's starts (`starts`), in order.
+    pub starts: Vec<Vec<f32>>,
+    /// The search's seed (`settings.seed`): start `j`'s wind blows with
+    /// [`crate::task::start_seed`]`(seed, j)`.
+    pub seed: u64,
+    /// Whether the search blew the wind (`settings.wind`).
+    pub wind: bool,
+    /// The controller's math of the search (`settings.math`).
+    pub math: crate::world::MathChoice,
+    /// The best fitness found (`best.fitness`): the mean true cost over the starts.
+    pub fitness: f64,
+}
+
+/// Reads what [`ResultReplay`] needs of the tuner result file at `path`.
+pub fn read_result_replay(path: &std::path::Path) -> Result<ResultReplay, String> {
+    let text = std::fs::read_to_string(path)
+        .map_err(|e| format!("cannot read {}: {e}", path.display()))?;
+    let v: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{} is not JSON: {e}", path.display()))?;
+    let bad = |what: &str| {
+        format!(
+            "{}: no valid `{what}` (not a tuner result file)",
+            path.display()
+        )
+    };
+    let starts = v
+        .get("starts")
+        .and_then(|s| s.as_array())
+        .ok_or_else(|| bad("starts"))?
+        .iter()
+        .map(|s| {
+            s.as_array()
+                .and_then(|x| x.iter().map(|x| x.as_f64().map(|x| x as f32)).collect())
+        })
+        .collect::<Option<Vec<Vec<f32>>>>()
+        .filter(|s| !s.is_empty())
+        .ok_or_else(|| bad("starts"))?;
+    let settings = v.get("settings").ok_or_else(|| bad("settings"))?;
+    let seed = settings
+        .get("seed")
+        .and_then(|s| s.as_u64())
+        .ok_or_else(|| bad("settings.seed"))?;
+    let wind = settings
+        .get("wind")
+        .and_then(|s| s.as_bool())
+        .ok_or_else(|| bad("settings.wind"))?;
+    let math = settings
+        .get("math")
+        .and_then(|m| m.as_str())
+        .and_then(crate::world::MathChoice::from_name)
+        .ok_or_else(|| bad("settings.math"))?;
+    let fitness = v
+        .get("best")
+        .and_then(|b| b.get("fitness"))
+        .and_then(|f| f.as_f64())
+        .ok_or_else(|| bad("best.fitness"))?;
+    Ok(ResultReplay {
+        scenario: v
+            .get("scenario")
+            .and_then(|s| s.as_str())
+            .map(str::to_owned),
+        starts,
+        seed,
+        wind,
+        math,
+        fitness,
+    })
+}
+
 /// The feature names of a scenario, in order.
 pub fn feature_names(scenario: &Scenario) -> Vec<&'static str> {
     (0..scenario.num_features())
@@ -245,7 +320,7 @@ pub fn summary(scenario: &Scenario, rollout: &Rollout, weights_name: &str) -> St
         rollout
             .start
             .iter()
-            .map(|x| format!("{x:.3}"))
+            .map(|x| format!("{x}"))
             .collect::<Vec<_>>()
             .join(", "),
         rollout.math.name()
@@ -256,15 +331,15 @@ pub fn summary(scenario: &Scenario, rollout: &Rollout, weights_name: &str) -> St
         names
             .iter()
             .zip(&rollout.weights)
-            .map(|(n, w)| format!("{n} {w:.4}"))
+            .map(|(n, w)| format!("{n} {w}"))
             .collect::<Vec<_>>()
             .join(", ")
     );
-    let _ = writeln!(out, "true cost: {:.6}", rollout.true_cost);
+    let _ = writeln!(out, "true cost: {}", rollout.true_cost);
     for o in &rollout.outcomes {
         let label = if rollout.outcomes.len() > 1 {
             format!(
-                "  outcome {} (p = {}): true cost {:.6}; ",
+                "  outcome {} (p = {}): true cost {}; ",
                 o.name, o.probability, o.true_cost
             )
         } else {

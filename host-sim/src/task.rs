@@ -32,6 +32,18 @@ use std::collections::BTreeMap;
 use std::sync::Arc;
 use std::time::{Duration, Instant};
 
+/// The seed of start `j` of seed `seed`, the one rule of `--seed` in both tools: the
+/// tuner's training start `j` of `tuner search --seed K` is the task's
+/// [`Task::sample_start`] of `start_seed(K, j)` (its wind blows with the same seed), and
+/// `host-sim run --seed K` starts from (and blows the wind of) `start_seed(K, 0)`.
+pub fn start_seed(seed: u64, j: usize) -> u64 {
+    let mut r = crate::rng::Rng::stream(seed, 3);
+    for _ in 0..j {
+        r.next_u64();
+    }
+    r.next_u64()
+}
+
 /// One rollout to run on a [`Task`].
 #[derive(Clone, Copy, Debug)]
 pub struct TaskRun<'a> {

@@ -157,7 +157,7 @@ fn by_math<const K: usize, const L: usize, const N: usize, V: PlannerVisitor>(
 }
 
 /// The controller's math library and number type.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum MathChoice {
     /// `libm` in `f32` (the default; what the firmware runs by default).

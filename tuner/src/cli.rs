@@ -30,18 +30,24 @@ use crate::search::{
     Settings,
 };
 use clap::{Parser, Subcommand};
-use host_sim::cli::print_out;
+use host_sim::cli::{print_out, CliError};
 use host_sim::task::Registry;
 use host_sim::world::MathChoice;
 use std::ffi::OsString;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
+/// The version line of `tuner --version`: the crate's version and the git commit it was
+/// built from.
+pub const VERSION: &str = env!("OCD_VERSION");
+
 #[derive(Parser, Debug)]
 #[command(
     name = "tuner",
-    version,
-    about = "Optimal cost design for MPC: search surrogate weights"
+    version = VERSION,
+    about = "Optimal cost design for MPC: search surrogate weights",
+    after_help = "Exit status: 0 success (also when a reader closes standard output), \
+                  1 failure, 2 usage error."
 )]
 struct Cli {
     #[command(subcommand)]
@@ -55,7 +61,7 @@ enum Command {
     /// Regenerate the paper's results (tables and plots) into a folder (the car).
     Reproduce {
         /// The folder to write.
-        #[arg(long, default_value = "report")]
+        #[arg(short, long, default_value = "report")]
         out: PathBuf,
         /// A small run (for CI): fewer trials, replicates and evaluations.
         #[arg(long)]
@@ -77,11 +83,11 @@ enum Command {
         /// Held-out test starts.
         #[arg(long, default_value_t = 24)]
         test_starts: usize,
-        /// The controller's math: libm, mixed, fast or f64.
-        #[arg(long, default_value = "libm")]
-        math: String,
+        /// The controller's math.
+        #[arg(long, value_enum, default_value_t = MathChoice::Libm)]
+        math: MathChoice,
         /// The folder to write.
-        #[arg(long)]
+        #[arg(short, long)]
         out: PathBuf,
         /// A small run (for CI): 2 trials of 18 evaluations, 4 held-out starts (overrides
         /// --trials, --budget and --test-starts).
@@ -111,9 +117,9 @@ struct SearchArgs {
     /// file.
     #[arg(long)]
     scenario: String,
-    /// cmaes (the paper's method) or random (the baseline).
-    #[arg(long, default_value = "cmaes")]
-    method: String,
+    /// The search method.
+    #[arg(long, value_enum, default_value_t = Method::Cmaes)]
+    method: Method,
     /// Candidate evaluations.
     #[arg(long, default_value_t = 85)]
     budget: usize,
@@ -130,10 +136,9 @@ struct SearchArgs {
     /// Blow the scenario's wind (scenario 4; the car's scenarios).
     #[arg(long)]
     wind: bool,
-    /// The controller's math during evaluation: libm, mixed, fast or f64 (tune for the
-    /// arithmetic that ships).
-    #[arg(long, default_value = "libm")]
-    math: String,
+    /// The controller's math during evaluation (tune for the arithmetic that ships).
+    #[arg(long, value_enum, default_value_t = MathChoice::Libm)]
+    math: MathChoice,
     /// CMA-ES's initial step size [default: the scenario file's, else 0.05].
     #[arg(long)]
     sigma0: Option<f64>,
@@ -142,8 +147,9 @@ struct SearchArgs {
     ipop: bool,
     /// The result file to write (JSON). Its checkpoint is `<out>.checkpoint`, and a
     /// search holds the lock `<out>.lock` while it runs (a second search with the same
-    /// --out is refused).
-    #[arg(long)]
+    /// --out is refused). `-`: the result JSON alone on standard output, the summary on
+    /// standard error, and no checkpoint (such a search cannot be resumed).
+    #[arg(short, long)]
     out: PathBuf,
     /// Continue the interrupted search whose checkpoint is `<out>.checkpoint`.
     #[arg(long)]
@@ -153,8 +159,8 @@ struct SearchArgs {
     /// checkpoint is an error, so that an interrupted search is never lost by accident.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// No progress bar.
-    #[arg(long)]
+    /// No progress bar and no summary.
+    #[arg(short, long)]
     quiet: bool,
 }
 
@@ -165,10 +171,10 @@ pub fn main(registry: Registry) -> ExitCode {
 }
 
 /// The `tuner` command line over the plants of `registry` on `args` (the first is the
-/// program's name): runs the command, prints an error as `tuner: <message>` and returns
+/// program's name): runs the command, prints an error as `error: <message>` and returns
 /// the exit code: 0, 1 for a failure (a standard output that cannot be written
-/// included), 2 for a usage error (printed by clap; `--help` and `--version` print and
-/// return 0). A closed standard output (`tuner ... | head -1`) ends the command quietly
+/// included), 2 for a usage error (clap's, and arguments refused before any work;
+/// `--help` and `--version` print and return 0). A closed standard output (`tuner ... | head -1`) ends the command quietly
 /// with 0 ([`host_sim::cli::exit_code`]).
 pub fn run<I, T>(registry: &Registry, args: I) -> ExitCode
 where
@@ -182,10 +188,10 @@ where
             return ExitCode::from(u8::try_from(e.exit_code()).unwrap_or(2));
         }
     };
-    host_sim::cli::exit_code("tuner", execute(registry, cli))
+    host_sim::cli::exit_code(execute(registry, cli))
 }
 
-fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
+fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Search(args) => search(registry, args),
         Command::Reproduce { out, quick } => {
@@ -211,8 +217,6 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
             out,
             quick,
         } => {
-            let math = MathChoice::from_name(&math)
-                .ok_or_else(|| format!("--math {math:?}: expected libm, mixed, fast or f64"))?;
             let plan = if quick {
                 crate::study::StudyPlan {
                     math,
@@ -254,11 +258,11 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), String> {
                     b.path
                 ))?;
             }
-            print_out(&format!(
+            Ok(print_out(&format!(
                 "wrote {} and {}\n",
                 rust.display(),
                 header.display()
-            ))
+            ))?)
         }
     }
 }
@@ -279,13 +283,8 @@ impl Progress for Bar {
 /// The settings of `args` and the problem they describe (the scenario loaded once,
 /// for its search defaults and for the search).
 fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem), String> {
-    let method = match args.method.as_str() {
-        "cmaes" => Method::Cmaes,
-        "random" => Method::Random,
-        m => return Err(format!("--method {m:?}: expected cmaes or random")),
-    };
-    let math = MathChoice::from_name(&args.math)
-        .ok_or_else(|| format!("--math {:?}: expected libm, mixed, fast or f64", args.math))?;
+    let method = args.method;
+    let math = args.math;
     let task = registry
         .load(&args.scenario)
         .map_err(|e| format!("scenario: {e}"))?;
@@ -337,24 +336,48 @@ fn check_out(out: &Path) -> Result<(), String> {
     Ok(())
 }
 
-fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
-    check_out(&args.out)?;
-    let (settings, problem) = settings(registry, &args)?;
+fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
+    let to_stdout = args.out.as_os_str() == "-";
+    if to_stdout {
+        // The checkpoint and the lock live beside the result file; standard output has
+        // no beside.
+        if args.resume {
+            return Err(CliError::Usage(
+                "--resume with --out -: a search to standard output keeps no checkpoint \
+                 to resume; give --out a file"
+                    .into(),
+            ));
+        }
+    } else {
+        check_out(&args.out).map_err(CliError::Usage)?;
+    }
+    let (settings, problem) = settings(registry, &args).map_err(CliError::Usage)?;
+    if to_stdout {
+        let mut progress = progress_bar(args.quiet, settings.budget);
+        let search = Search::with_problem(settings, problem).map_err(|e| e.to_string())?;
+        let result = search.run(None, &mut progress).map_err(|e| e.to_string())?;
+        progress.0.finish_and_clear();
+        print_out(&result.to_json())?;
+        if !args.quiet {
+            eprint!("{}", summary_text(&result, "standard output"));
+        }
+        return Ok(());
+    }
     // One search per output: the lock is held until the result is written and the
     // checkpoint removed (and dies with the process if it is killed).
     let lock = OutputLock::acquire(&args.out).map_err(|e| e.to_string())?;
     let checkpoint = checkpoint_path(&args.out);
     let search = if args.resume {
         if !checkpoint.exists() {
-            return Err(format!(
+            return Err(CliError::Usage(format!(
                 "--resume: no checkpoint {} (nothing to resume)",
                 checkpoint.display()
-            ));
+            )));
         }
         let s = Search::resume_with_problem(settings, problem, &checkpoint)
             .map_err(|e| e.to_string())?;
         for w in s.warnings() {
-            eprintln!("tuner: warning: {w}");
+            eprintln!("warning: {w}");
         }
         eprintln!(
             "resuming {} after {} evaluations",
@@ -366,26 +389,15 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
         // `symlink_metadata`, not `exists`: anything at the path (even a dangling link or
         // a directory) is refused rather than replaced.
         if !args.force && checkpoint.symlink_metadata().is_ok() {
-            return Err(format!(
+            return Err(CliError::Usage(format!(
                 "checkpoint {} exists (an interrupted search; not overwritten): pass --resume \
                  to continue it, or --force to discard it and start afresh",
                 checkpoint.display()
-            ));
+            )));
         }
         Search::with_problem(settings, problem).map_err(|e| e.to_string())?
     };
-    let bar = if args.quiet {
-        indicatif::ProgressBar::hidden()
-    } else {
-        let b = indicatif::ProgressBar::new(search.result().settings.budget as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}",
-        ) {
-            b.set_style(style);
-        }
-        b
-    };
-    let mut progress = Bar(bar);
+    let mut progress = progress_bar(args.quiet, search.result().settings.budget);
     let result = search
         .run(Some(&checkpoint), &mut progress)
         .map_err(|e| e.to_string())?;
@@ -394,10 +406,31 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), String> {
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
     drop(lock);
-    print_summary(&result, &args.out)
+    if args.quiet {
+        return Ok(());
+    }
+    Ok(print_out(&summary_text(
+        &result,
+        &format!("wrote {}", args.out.display()),
+    ))?)
 }
 
-fn print_summary(r: &SearchResult, out: &Path) -> Result<(), String> {
+/// The progress bar on standard error (hidden with --quiet).
+fn progress_bar(quiet: bool, budget: usize) -> Bar {
+    if quiet {
+        return Bar(indicatif::ProgressBar::hidden());
+    }
+    let b = indicatif::ProgressBar::new(budget as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}",
+    ) {
+        b.set_style(style);
+    }
+    Bar(b)
+}
+
+/// The summary of a search, ending with the line `last` (where the result went).
+fn summary_text(r: &SearchResult, last: &str) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
     let _ = writeln!(
@@ -415,9 +448,9 @@ fn print_summary(r: &SearchResult, out: &Path) -> Result<(), String> {
         r.settings.seed,
         if r.settings.wind { ", wind" } else { "" }
     );
-    let _ = writeln!(s, "true weights' fitness: {:.6}", r.baseline.fitness);
+    let _ = writeln!(s, "true weights' fitness: {}", r.baseline.fitness);
     if let Some(b) = &r.best {
-        let _ = writeln!(s, "best fitness found:    {:.6}", b.fitness);
+        let _ = writeln!(s, "best fitness found:    {}", b.fitness);
         match r.reduction_percent() {
             Some(p) => {
                 let _ = writeln!(s, "reduction:             {p:.1} %");
@@ -434,10 +467,10 @@ fn print_summary(r: &SearchResult, out: &Path) -> Result<(), String> {
             .feature_names
             .iter()
             .zip(&b.weights)
-            .map(|(n, w)| format!("{n} {w:.4}"))
+            .map(|(n, w)| format!("{n} {w}"))
             .collect();
         let _ = writeln!(s, "best weights:          {}", w.join(", "));
     }
-    let _ = writeln!(s, "wrote {}", out.display());
-    print_out(&s)
+    let _ = writeln!(s, "{last}");
+    s
 }

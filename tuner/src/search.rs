@@ -88,7 +88,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, OnceLock};
 
 /// The search method.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// CMA-ES from the true weights (the paper's method).
@@ -268,14 +268,10 @@ impl fmt::Debug for Problem {
     }
 }
 
-/// The seed of start `j` of a search with seed `seed`.
-pub fn start_seed(seed: u64, j: usize) -> u64 {
-    let mut r = Rng::stream(seed, 3);
-    for _ in 0..j {
-        r.next_u64();
-    }
-    r.next_u64()
-}
+/// The seed of start `j` of a search with seed `seed`: [`host_sim::task::start_seed`],
+/// the one derivation both tools use (`host-sim run --seed K` starts where the
+/// tuner's first training start of seed `K` does).
+pub use host_sim::task::start_seed;
 
 impl Problem {
     /// The problem of `settings` on the paper's car scenarios ([`Registry::car`]): its
