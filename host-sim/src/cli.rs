@@ -132,11 +132,12 @@ struct RunArgs {
 /// Why a command failed, and so its exit code ([`exit_code`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CliError {
-    /// The command line asks for something that cannot be done (a picture format that
-    /// does not exist, an output in a missing folder, flags that contradict each
-    /// other): exit code 2, like the usage errors clap finds.
+    /// The command line asks for something that cannot be done, whatever the files say
+    /// (a picture format that does not exist, an output in a missing folder, flags that
+    /// contradict each other): exit code 2, like the usage errors clap finds.
     Usage(String),
-    /// The command failed while working (or a file it reads is bad): exit code 1.
+    /// Anything else: a value or a file that is refused (a scenario, weights, a start),
+    /// or a failure while working: exit code 1.
     Failure(String),
 }
 
@@ -251,7 +252,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             Ok(())
         }
         Command::Show { scenario } => {
-            let s = registry.load(&scenario).map_err(|e| usage(e.to_string()))?;
+            let s = registry.load(&scenario).map_err(|e| e.to_string())?;
             Ok(print_out(&s.to_toml())?)
         }
         Command::Run(args) => {
@@ -262,9 +263,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             if let Some(j) = args.json.as_deref().filter(|j| *j != "-") {
                 check_output_path("--json", Path::new(j))?;
             }
-            let task = registry
-                .load(&args.scenario)
-                .map_err(|e| usage(e.to_string()))?;
+            let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
             let plan = run_plan(task.as_ref(), &args)?;
             match task.car() {
                 Some(sc) => run_command(sc, task.as_ref(), &args, &plan),
@@ -275,9 +274,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             if args.out != "-" {
                 check_output_path("--out", Path::new(&args.out))?;
             }
-            let task = registry
-                .load(&args.scenario)
-                .map_err(|e| usage(e.to_string()))?;
+            let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
             Ok(match task.car() {
                 Some(sc) => trace_command(sc, args),
                 None => plant_trace_command(task.as_ref(), args),
@@ -300,10 +297,8 @@ struct RunPlan {
 
 fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
     let (weights, weights_name) = match task.car() {
-        Some(sc) => WeightSpec::parse(&args.weights)
-            .and_then(|w| w.resolve(sc))
-            .map_err(usage)?,
-        None => task_weights(task, &args.weights).map_err(usage)?,
+        Some(sc) => WeightSpec::parse(&args.weights).and_then(|w| w.resolve(sc))?,
+        None => task_weights(task, &args.weights)?,
     };
     if args.wind && !task.has_wind() {
         return Err(usage(format!("--wind: plant {} has no wind", task.plant())));
@@ -315,7 +310,7 @@ fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
         ));
     }
     let replay = if args.weights.ends_with(".json") && args.seed.is_none() && args.start.is_none() {
-        let r = read_result_replay(Path::new(&args.weights)).map_err(usage)?;
+        let r = read_result_replay(Path::new(&args.weights))?;
         if let Some(s) = r.scenario.as_deref() {
             if s != args.scenario && s != task.name() {
                 return Err(usage(format!(
@@ -334,7 +329,7 @@ fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
         }
         for s in &r.starts {
             task.check_start(s)
-                .map_err(|e| usage(format!("{}: start {s:?}: {e}", args.weights)))?;
+                .map_err(|e| format!("{}: start {s:?}: {e}", args.weights))?;
         }
         Some(r)
     } else {
@@ -352,10 +347,21 @@ fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
             .collect()
     } else if let Some(s) = &args.start {
         if task.car().is_some() && s.len() != 4 {
-            return Err(usage("--start needs px,py,v,h"));
+            return Err("--start needs px,py,v,h".into());
         }
-        task.check_start(s)
-            .map_err(|e| usage(format!("--start: {e}")))?;
+        if !s.iter().all(|x| x.is_finite()) {
+            return Err("--start: every component must be finite".into());
+        }
+        match task.car() {
+            Some(sc) => {
+                let car: [f32; 4] = s
+                    .as_slice()
+                    .try_into()
+                    .map_err(|_| "--start needs px,py,v,h".to_owned())?;
+                sc.check_start(&car).map_err(|e| format!("--start: {e}"))?;
+            }
+            None => task.check_start(s).map_err(|e| format!("--start: {e}"))?,
+        }
         vec![(s.clone(), args.wind.then_some(0))]
     } else if let Some(k) = args.seed {
         let seed = start_seed(k, 0);

@@ -144,3 +144,152 @@ fn list_and_show() {
         "{out}"
     );
 }
+
+/// Runs host-sim and returns (exit code, stdout, stderr).
+fn host_sim_code(args: &[&str]) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_host-sim"))
+        .args(args)
+        .output()
+        .expect("host-sim runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn json_to_stdout_stays_json_with_a_plot_and_a_comparison() {
+    let plot = temp("fh.svg");
+    let (ok, out, err) = host_sim(&[
+        "run",
+        "--scenario",
+        "finite-horizon",
+        "--weights",
+        "paper",
+        "--compare-true",
+        "--plot",
+        plot.to_str().expect("utf-8"),
+        "--json",
+        "-",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("stdout is JSON only");
+    assert_eq!(v["scenario"], "finite-horizon");
+    assert!(err.contains("wrote") && err.contains("true cost"), "{err}");
+}
+
+#[test]
+fn seed_k_starts_where_the_tuners_first_start_of_seed_k_does() {
+    let (ok, out, err) = host_sim(&[
+        "run",
+        "--scenario",
+        "local-opt",
+        "--seed",
+        "3",
+        "--json",
+        "-",
+    ]);
+    assert!(ok, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("JSON");
+    let sc = host_sim::Scenario::builtin("local-opt").expect("s2");
+    let want = host_sim::world::sample_start(&sc, host_sim::task::start_seed(3, 0));
+    let got: Vec<f32> = v["start"]
+        .as_array()
+        .expect("start")
+        .iter()
+        .map(|x| x.as_f64().expect("number") as f32)
+        .collect();
+    assert_eq!(got, want.to_vec());
+}
+
+#[test]
+fn a_result_file_replays_its_own_starts_and_reproduces_its_fitness_bit_for_bit() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../results/local-opt.json");
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root).expect("result")).expect("JSON");
+    let best = v["best"]["fitness"].as_f64().expect("fitness");
+    let (ok, out, err) = host_sim(&["run", "--scenario", "local-opt", "--weights", root]);
+    assert!(ok, "{err}");
+    assert!(out.contains("reproduced bit for bit"), "{out}");
+    let line = out
+        .lines()
+        .find(|l| l.starts_with("fitness (mean true cost"))
+        .expect("fitness line");
+    let printed: f64 = line
+        .rsplit(' ')
+        .next()
+        .expect("value")
+        .parse()
+        .expect("f64");
+    assert_eq!(printed.to_bits(), best.to_bits(), "{line}");
+    // The summary's start is the result's first start, at full precision.
+    let first = v["starts"][0][1].as_f64().expect("start") as f32;
+    assert!(out.contains(&format!("{first}")), "{out}");
+}
+
+#[test]
+fn compare_true_prints_the_true_weights_cost_and_refuses_the_true_weights() {
+    let (ok, out, err) = host_sim(&[
+        "run",
+        "--scenario",
+        "finite-horizon",
+        "--weights",
+        "paper",
+        "--compare-true",
+    ]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("true weights from the same start: true cost"),
+        "{out}"
+    );
+    let (code, out, err) =
+        host_sim_code(&["run", "--scenario", "finite-horizon", "--compare-true"]);
+    assert_eq!(code, Some(2), "{out}{err}");
+    assert!(err.starts_with("error: --compare-true"), "{err}");
+}
+
+#[test]
+fn arguments_are_checked_before_any_rollout() {
+    for (args, message) in [
+        (vec!["--plot", "x.jpg"], "--plot x.jpg"),
+        (vec!["--plot", "/no/such/folder/x.svg"], "no folder"),
+        (vec!["--json", "/no/such/folder/x.json"], "no folder"),
+    ] {
+        let mut all = vec!["run", "--scenario", "replanning"];
+        all.extend(args);
+        let (code, out, err) = host_sim_code(&all);
+        assert_eq!(code, Some(2), "{out}{err}");
+        assert!(out.is_empty(), "no rollout ran: {out}");
+        assert!(err.starts_with("error: ") && err.contains(message), "{err}");
+    }
+    let (code, _, err) = host_sim_code(&[
+        "trace",
+        "--scenario",
+        "finite-horizon",
+        "-o",
+        "/no/such/t.txt",
+    ]);
+    assert_eq!(code, Some(2), "{err}");
+}
+
+#[test]
+fn conventions_value_enums_quiet_and_version() {
+    let (code, out, _) = host_sim_code(&["run", "--help"]);
+    assert_eq!(code, Some(0));
+    assert!(
+        out.contains("libm") && out.contains("f64") && out.contains("-q, --quiet"),
+        "{out}"
+    );
+    let (code, out, _) = host_sim_code(&["--version"]);
+    assert_eq!(code, Some(0));
+    assert!(out.contains("git commit"), "{out}");
+    let (code, _, err) = host_sim_code(&["run", "--scenario", "finite-horizon", "--math", "quad"]);
+    assert_eq!(code, Some(2));
+    assert!(err.starts_with("error:"), "{err}");
+    let (code, out, err) = host_sim_code(&["run", "--scenario", "nope"]);
+    assert_eq!(code, Some(1));
+    assert!(out.is_empty() && err.starts_with("error: "), "{err}");
+    let (ok, out, err) = host_sim(&["run", "-q", "--scenario", "finite-horizon"]);
+    assert!(ok && out.is_empty(), "{out}{err}");
+}

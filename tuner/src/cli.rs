@@ -159,7 +159,7 @@ struct SearchArgs {
     /// checkpoint is an error, so that an interrupted search is never lost by accident.
     #[arg(long, conflicts_with = "resume")]
     force: bool,
-    /// No progress bar and no summary.
+    /// No progress bar (the summary is still printed).
     #[arg(short, long)]
     quiet: bool,
 }
@@ -351,16 +351,17 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     } else {
         check_out(&args.out).map_err(CliError::Usage)?;
     }
-    let (settings, problem) = settings(registry, &args).map_err(CliError::Usage)?;
+    let (settings, problem) = settings(registry, &args)?;
     if to_stdout {
         let mut progress = progress_bar(args.quiet, settings.budget);
         let search = Search::with_problem(settings, problem).map_err(|e| e.to_string())?;
         let result = search.run(None, &mut progress).map_err(|e| e.to_string())?;
         progress.0.finish_and_clear();
         print_out(&result.to_json())?;
-        if !args.quiet {
-            eprint!("{}", summary_text(&result, "standard output"));
-        }
+        eprint!(
+            "{}",
+            summary_text(&result, "wrote the result to standard output")
+        );
         return Ok(());
     }
     // One search per output: the lock is held until the result is written and the
@@ -369,7 +370,7 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     let checkpoint = checkpoint_path(&args.out);
     let search = if args.resume {
         if !checkpoint.exists() {
-            return Err(CliError::Usage(format!(
+            return Err(CliError::Failure(format!(
                 "--resume: no checkpoint {} (nothing to resume)",
                 checkpoint.display()
             )));
@@ -389,7 +390,7 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         // `symlink_metadata`, not `exists`: anything at the path (even a dangling link or
         // a directory) is refused rather than replaced.
         if !args.force && checkpoint.symlink_metadata().is_ok() {
-            return Err(CliError::Usage(format!(
+            return Err(CliError::Failure(format!(
                 "checkpoint {} exists (an interrupted search; not overwritten): pass --resume \
                  to continue it, or --force to discard it and start afresh",
                 checkpoint.display()
@@ -406,9 +407,6 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
     drop(lock);
-    if args.quiet {
-        return Ok(());
-    }
     Ok(print_out(&summary_text(
         &result,
         &format!("wrote {}", args.out.display()),

@@ -413,3 +413,75 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
     let _ = std::fs::remove_dir_all(&d);
 }
+
+fn tuner_code(args: &[&str], cwd: &Path) -> (Option<i32>, String, String) {
+    let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .current_dir(cwd)
+        .output()
+        .expect("tuner runs");
+    (
+        out.status.code(),
+        String::from_utf8_lossy(&out.stdout).into_owned(),
+        String::from_utf8_lossy(&out.stderr).into_owned(),
+    )
+}
+
+#[test]
+fn out_dash_writes_the_result_json_alone_to_stdout_and_no_file() {
+    let d = dir("dash");
+    let args = [
+        "search",
+        "--scenario",
+        "finite-horizon",
+        "--budget",
+        "6",
+        "--seed",
+        "2",
+        "-o",
+        "-",
+    ];
+    let (code, out, err) = tuner_code(&args, &d);
+    assert_eq!(code, Some(0), "{err}");
+    let v: serde_json::Value = serde_json::from_str(&out).expect("stdout is the JSON alone");
+    assert_eq!(v["scenario"], "finite-horizon");
+    assert!(err.contains("best fitness found"), "{err}");
+    assert!(!d.join("-").exists() && !d.join("-.checkpoint").exists());
+    let (code, _, err) = tuner_code(&[&args[..], &["--resume"]].concat(), &d);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(err.starts_with("error: --resume with --out -"), "{err}");
+}
+
+#[test]
+fn tuner_conventions_value_enums_error_prefix_and_version() {
+    let d = dir("conv");
+    let (code, out, _) = tuner_code(&["search", "--help"], &d);
+    assert_eq!(code, Some(0));
+    assert!(
+        out.contains("cmaes") && out.contains("random") && out.contains("mixed"),
+        "{out}"
+    );
+    assert!(
+        out.contains("-o, --out") && out.contains("-q, --quiet"),
+        "{out}"
+    );
+    let (code, out, _) = tuner_code(&["--version"], &d);
+    assert_eq!(code, Some(0));
+    assert!(out.contains("git commit"), "{out}");
+    let (code, _, err) = tuner_code(
+        &[
+            "search",
+            "--scenario",
+            "finite-horizon",
+            "--method",
+            "grid",
+            "-o",
+            "r.json",
+        ],
+        &d,
+    );
+    assert_eq!(code, Some(2), "{err}");
+    let (code, _, err) = tuner_code(&["search", "--scenario", "nope", "-o", "r.json"], &d);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.starts_with("error: "), "{err}");
+}
