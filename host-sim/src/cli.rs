@@ -133,11 +133,11 @@ struct RunArgs {
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub enum CliError {
     /// The command line asks for something that cannot be done, whatever the files say
-    /// (a picture format that does not exist, an output in a missing folder, flags that
-    /// contradict each other): exit code 2, like the usage errors clap finds.
+    /// (a picture format that does not exist, flags that contradict each other): exit
+    /// code 2, like the usage errors clap finds.
     Usage(String),
-    /// Anything else: a value or a file that is refused (a scenario, weights, a start),
-    /// or a failure while working: exit code 1.
+    /// Anything else: a value, file or path that is refused (a scenario, weights, a
+    /// start, an output in a missing folder), or a failure while working: exit code 1.
     Failure(String),
 }
 
@@ -158,17 +158,21 @@ fn usage(e: impl Into<String>) -> CliError {
 }
 
 /// Refuses, before any work, an output file that cannot be written: a directory, or a
-/// path in a folder that does not exist.
+/// path in a folder that does not exist (a [`CliError::Failure`]: exit 1, as the
+/// tuner's `--out` checks).
 pub fn check_output_path(flag: &str, path: &Path) -> Result<(), CliError> {
     if path.is_dir() {
-        return Err(usage(format!("{flag} {}: is a directory", path.display())));
+        return Err(CliError::Failure(format!(
+            "{flag} {}: is a directory",
+            path.display()
+        )));
     }
     let folder = path
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
     if !folder.is_dir() {
-        return Err(usage(format!(
+        return Err(CliError::Failure(format!(
             "{flag} {}: no folder {}",
             path.display(),
             folder.display()

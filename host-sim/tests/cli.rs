@@ -251,15 +251,15 @@ fn compare_true_prints_the_true_weights_cost_and_refuses_the_true_weights() {
 
 #[test]
 fn arguments_are_checked_before_any_rollout() {
-    for (args, message) in [
-        (vec!["--plot", "x.jpg"], "--plot x.jpg"),
-        (vec!["--plot", "/no/such/folder/x.svg"], "no folder"),
-        (vec!["--json", "/no/such/folder/x.json"], "no folder"),
+    for (args, message, exit) in [
+        (vec!["--plot", "x.jpg"], "--plot x.jpg", 2),
+        (vec!["--plot", "/no/such/folder/x.svg"], "no folder", 1),
+        (vec!["--json", "/no/such/folder/x.json"], "no folder", 1),
     ] {
         let mut all = vec!["run", "--scenario", "replanning"];
         all.extend(args);
         let (code, out, err) = host_sim_code(&all);
-        assert_eq!(code, Some(2), "{out}{err}");
+        assert_eq!(code, Some(exit), "{out}{err}");
         assert!(out.is_empty(), "no rollout ran: {out}");
         assert!(err.starts_with("error: ") && err.contains(message), "{err}");
     }
@@ -270,7 +270,8 @@ fn arguments_are_checked_before_any_rollout() {
         "-o",
         "/no/such/t.txt",
     ]);
-    assert_eq!(code, Some(2), "{err}");
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.starts_with("error: --out /no/such/t.txt"), "{err}");
 }
 
 #[test]

@@ -349,7 +349,7 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
             ));
         }
     } else {
-        check_out(&args.out).map_err(CliError::Usage)?;
+        check_out(&args.out)?;
     }
     let (settings, problem) = settings(registry, &args)?;
     if to_stdout {
