@@ -65,8 +65,11 @@ fn the_study_command_writes_its_tables_and_result_files() {
         .arg(&dir)
         .output()
         .unwrap();
-    assert_eq!(bad.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&bad.stderr).contains("--math"));
+    // `--math` is a value enum (issue 13, item 7): an unknown value is clap's usage
+    // error, exit 2, naming the flag and listing the values.
+    assert_eq!(bad.status.code(), Some(2));
+    let err = String::from_utf8_lossy(&bad.stderr);
+    assert!(err.contains("--math") && err.contains("mixed"), "{err}");
     // An --out that is a file is refused before any search runs.
     let file = dir.join("study.md");
     let started = std::time::Instant::now();
