@@ -616,21 +616,21 @@ fn trace_command(scenario: &Scenario, args: TraceArgs) -> Result<(), String> {
     if let Some(outcome) = &args.outcome {
         command.push_str(&format!(" --outcome {outcome}"));
     }
-    let text = trace.to_text(&command);
+    let what = format!("{} steps of outcome {}", trace.steps.len(), trace.outcome);
+    write_trace(&trace.to_text(&command), &args, &what)
+}
+
+/// Writes a trace's text to `--out` (`-`: standard output) and, unless `--quiet`, says
+/// what it wrote (`what`: its steps).
+fn write_trace(text: &str, args: &TraceArgs, what: &str) -> Result<(), String> {
     if args.out == "-" {
-        print_out(&text)
-    } else {
-        std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
-        if args.quiet {
-            return Ok(());
-        }
-        print_out(&format!(
-            "wrote {} ({} steps of outcome {})\n",
-            args.out,
-            trace.steps.len(),
-            trace.outcome
-        ))
+        return print_out(text);
     }
+    std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
+    if args.quiet {
+        return Ok(());
+    }
+    print_out(&format!("wrote {} ({what})\n", args.out))
 }
 
 /// The name this program was started as (`host-sim`, `cartpole-sim`, ...), for the
@@ -665,21 +665,12 @@ fn plant_trace_command(task: &dyn Task, args: TraceArgs) -> Result<(), String> {
         args.weights,
         math.name()
     );
-    let text = trace.to_text(&command);
-    if args.out == "-" {
-        print_out(&text)
-    } else {
-        std::fs::write(&args.out, text).map_err(|e| format!("cannot write {}: {e}", args.out))?;
-        if args.quiet {
-            return Ok(());
-        }
-        print_out(&format!(
-            "wrote {} ({} steps of plant {})\n",
-            args.out,
-            trace.data.steps.len(),
-            trace.data.plant
-        ))
-    }
+    let what = format!(
+        "{} steps of plant {}",
+        trace.data.steps.len(),
+        trace.data.plant
+    );
+    write_trace(&trace.to_text(&command), &args, &what)
 }
 
 fn run_command(

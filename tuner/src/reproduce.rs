@@ -186,10 +186,17 @@ pub struct Generalization {
 /// The seed of the held-out test starts (disjoint from every training seed's stream).
 pub const TEST_SEED: u64 = 0x7E57;
 
+/// The seeds of the first `n` held-out test starts (the [`TEST_SEED`] stream): what the
+/// generalization study, `tuner study` and `tuner search --validate` all hold out.
+pub fn test_seeds(n: usize) -> Vec<u64> {
+    (0..n).map(|j| start_seed(TEST_SEED, j)).collect()
+}
+
 /// The held-out test problem of a scenario.
 pub fn test_problem(scenario: &Scenario, n: usize, math: MathChoice) -> Problem {
-    let starts = (0..n)
-        .map(|j| sample_start(scenario, start_seed(TEST_SEED, j)).to_vec())
+    let starts = test_seeds(n)
+        .into_iter()
+        .map(|seed| sample_start(scenario, seed).to_vec())
         .collect();
     Problem::on_starts(Arc::new(scenario.clone()), starts, vec![None; n], math)
 }

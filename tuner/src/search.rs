@@ -1780,13 +1780,8 @@ pub fn validate(
             "--validate needs at least one held-out start".into(),
         ));
     }
-    let seeds: Vec<u64> = (0..n)
-        .map(|j| start_seed(crate::reproduce::TEST_SEED, j))
-        .collect();
-    let starts: Vec<Vec<f32>> = seeds
-        .iter()
-        .map(|s| problem.task.sample_start(*s))
-        .collect();
+    let seeds = crate::reproduce::test_seeds(n);
+    let starts = crate::study::test_starts(problem.task.as_ref(), n);
     let winds = seeds
         .iter()
         .map(|s| result.settings.wind.then_some(*s))

@@ -9,7 +9,7 @@
 //!   reduction `1 − C′/C` — the best candidate *as found*, even when it is worse than C
 //!   (then the reduction is negative; nothing is replaced by the better of the two);
 //! - **held-out**: the mean true cost of C and of each trial's C′ on `test_starts`
-//!   starts drawn from a stream no training seed uses ([`TEST_SEED`]), the same starts
+//!   starts drawn from a stream no training seed uses ([`crate::reproduce::TEST_SEED`]), the same starts
 //!   for every trial;
 //! - **goal**: for a task with a goal ([`Task::goal`], the cart-pole's `upright`), on
 //!   how many rollouts C and C′ reach it, in training and held out.
@@ -19,9 +19,9 @@
 //! search's result file is written beside them (`trial-K-<method>.json`) for
 //! `tuner bake`.
 
-use crate::reproduce::{mean_se, MeanSe, TEST_SEED};
+use crate::reproduce::{mean_se, test_seeds, MeanSe};
 use crate::result::SearchResult;
-use crate::search::{normalize, start_seed, Method, Problem, Quiet, Search, Settings};
+use crate::search::{normalize, Method, Problem, Quiet, Search, Settings};
 use host_sim::task::{Registry, Task, TaskRun};
 use host_sim::world::MathChoice;
 use rayon::prelude::*;
@@ -153,10 +153,12 @@ pub struct Study {
     pub seconds: f64,
 }
 
-/// The held-out starts of a task: `n` starts from the [`TEST_SEED`] stream.
+/// The held-out starts of a task: `n` starts from the [`crate::reproduce::TEST_SEED`]
+/// stream ([`test_seeds`]).
 pub fn test_starts(task: &dyn Task, n: usize) -> Vec<Vec<f32>> {
-    (0..n)
-        .map(|j| task.sample_start(start_seed(TEST_SEED, j)))
+    test_seeds(n)
+        .into_iter()
+        .map(|seed| task.sample_start(seed))
         .collect()
 }
 
