@@ -142,6 +142,8 @@
 //! - `micromath`: make [`Fast`] and [`Mixed`] available without changing the default.
 //! - `defmt`: `defmt::Format` on the public types, and warnings logged through `defmt`.
 #![cfg_attr(not(test), no_std)]
+// On docs.rs (`--cfg docsrs`, nightly): mark each feature-gated item with its feature.
+#![cfg_attr(docsrs, feature(doc_cfg))]
 #![forbid(unsafe_code)]
 // The no-panic lints of Cargo.toml hold for the shipped code; tests may index and panic.
 #![cfg_attr(

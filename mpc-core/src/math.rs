@@ -19,6 +19,34 @@
 //! hence [`Mixed`]. The crate features `fast-math` and `mixed-math` choose
 //! [`DefaultMath`]; [`Fast`] and [`Mixed`] exist whenever the `micromath` dependency is
 //! enabled.
+//!
+//! # Features are unified: pin the math you ship
+//!
+//! Cargo turns a feature on for every user of a crate in one build as soon as any of
+//! them asks for it. So the features only choose a *default*, by a fixed precedence
+//! that keeps them additive (any combination builds):
+//!
+//! | features on (anywhere in the build) | [`DefaultMath`] | [`DEFAULT_MATH`] |
+//! |---|---|---|
+//! | `fast-math` (with or without the others) | [`Fast`] | `"fast"` |
+//! | `mixed-math`, not `fast-math` | [`Mixed`] | `"mixed"` |
+//! | neither | [`Libm`] | `"libm"` |
+//!
+//! A firmware whose bits were checked with one math should not leave that choice to
+//! the dependency graph. Two ways to make it a compile-time fact:
+//!
+//! - name the type instead of the alias — a planner declared with [`Mixed`] (or
+//!   [`Libm`]) computes with it whatever features another crate turns on;
+//! - or keep [`DefaultMath`] and assert what it is, so a change in the graph stops the
+//!   build instead of changing the controls:
+//!
+//! ```
+//! const _: () = assert!(
+//!     mpc_core::math::is_default_math(mpc_core::math::DEFAULT_MATH),
+//!     "mpc-core's default math changed: some crate turned on another math feature",
+//! );
+//! // In a firmware built with `mixed-math`: `is_default_math("mixed")`.
+//! ```
 
 use crate::real::Real;
 
@@ -121,6 +149,24 @@ pub type DefaultMath = Mixed;
 #[cfg(not(any(feature = "fast-math", feature = "mixed-math")))]
 pub type DefaultMath = Libm;
 
+/// The [`MathName::NAME`] of [`DefaultMath`] in this build: `"libm"`, `"fast"` or
+/// `"mixed"` (see the module docs for how the features choose it).
+pub const DEFAULT_MATH: &str = <DefaultMath as MathName>::NAME;
+
+/// Whether [`DefaultMath`] is the math named `name` (a [`MathName::NAME`]), usable in a
+/// `const` assertion so that a firmware's build fails if feature unification changed its
+/// math (see the module docs).
+pub const fn is_default_math(name: &str) -> bool {
+    let (mut a, mut b) = (DEFAULT_MATH.as_bytes(), name.as_bytes());
+    loop {
+        match (a.split_first(), b.split_first()) {
+            (None, None) => return true,
+            (Some((x, ra)), Some((y, rb))) if *x == *y => (a, b) = (ra, rb),
+            _ => return false,
+        }
+    }
+}
+
 /// The name of a math choice, for reports and file provenance.
 pub trait MathName {
     /// Short lower-case name: `libm`, `fast`, `mixed` or `libm64`.
@@ -155,6 +201,22 @@ mod tests {
         let (s, c) = Libm64::sincos(1.0);
         assert!((s - 0.841_470_984_807_896_5).abs() < 1e-15);
         assert!((c - 0.540_302_305_868_139_8).abs() < 1e-15);
+    }
+
+    #[test]
+    fn the_default_math_follows_the_feature_precedence() {
+        let expected = if cfg!(feature = "fast-math") {
+            "fast"
+        } else if cfg!(feature = "mixed-math") {
+            "mixed"
+        } else {
+            "libm"
+        };
+        assert_eq!(DEFAULT_MATH, expected);
+        assert!(is_default_math(expected));
+        for other in ["libm", "fast", "mixed", "libm64", "", "mixe", "mixedd"] {
+            assert_eq!(is_default_math(other), other == expected, "{other}");
+        }
     }
 
     #[cfg(feature = "micromath")]

@@ -24,7 +24,7 @@
 //!
 //! # Writing the pair
 //!
-//! [`write`] writes the Rust module `R` and the header `H` as a pair, through
+//! [`write()`] writes the Rust module `R` and the header `H` as a pair, through
 //! temporary files `R.tmp` and `H.tmp` beside them, in a fixed order: `R.tmp` written
 //! and flushed to disk, `H.tmp` written and flushed, `R.tmp` renamed to `R`, `H.tmp`
 //! renamed to `H` (the folders flushed after each rename). Killed at any moment, the
@@ -36,7 +36,7 @@
 //!    (killed between the two renames);
 //! 3. the new pair (killed after the second rename).
 //!
-//! The next [`write`] to the same paths first repairs ([`recover`]): `H.tmp` without
+//! The next [`write()`] to the same paths first repairs ([`recover`]): `H.tmp` without
 //! `R.tmp` is state 2, and is completed by renaming `H.tmp` to `H` (it was flushed
 //! before the first rename); any other temporary file is an interrupted write and is
 //! removed. So after a kill and the next bake's recovery, or after any bake that

@@ -104,7 +104,7 @@ fn upright(th: f32) -> bool {
     (th - std::f32::consts::TAU * (th / std::f32::consts::TAU).round()).abs() < 0.2
 }
 
-/// Whether the pole is upright ([`upright`]) at every step of the last fifth of
+/// Whether the pole is upright (within 0.2 rad, modulo a whole turn) at every step of the last fifth of
 /// `(t, theta)` (false for no steps).
 pub fn ends_upright(theta: &[(usize, f32)]) -> bool {
     let tail = &theta[theta.len() - theta.len() / 5..];

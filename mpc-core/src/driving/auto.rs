@@ -1,6 +1,6 @@
 //! The paper's car forced through automatic derivatives.
 //!
-//! The same dynamics ([`super::model`]) and features ([`super::features`]) as the
+//! The same dynamics ([`super::Model`]) and features ([`super::Features`]) as the
 //! hand-written path, wrapped as a [`Dynamics`] and an [`AutoCost`], so that the planner
 //! differentiates them with dual numbers instead of the car's own pull-back. It exists
 //! to check the automatic derivatives against the hand-written ones on a real plant and
