@@ -25,6 +25,13 @@ type Car = Planner<5, 3, 1>;
 /// Seconds per control step (the paper's).
 const DT: f32 = 0.1;
 
+// Built with `mixed-math`; Cargo unifies features over the build, so if another crate
+// turned `fast-math` on, the planner's default math would change under us. Stop instead.
+const _: () = assert!(
+    mpc_core::math::is_default_math("mixed"),
+    "mpc-core's default math is not Mixed: some crate in the build turned on fast-math",
+);
+
 #[entry]
 fn main() -> ! {
     // cortex-m-rt turns this into a `&'static mut Car`; `Planner::new` is a `const fn`,
