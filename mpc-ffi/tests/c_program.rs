@@ -1,13 +1,7 @@
 //! The C program `tests/c/test_step.c`, linked against the static library, gets the same
 //! controls as `mpc-core` run from Rust, bit for bit, and the error codes it should.
 //!
-//! How the C program is built: this test asks cargo for the static library
-//! (`cargo build -p mpc-ffi --lib --message-format=json`, with this test binary's target
-//! directory and profile, so normally there is nothing left to build) and takes the
-//! `.a` path from cargo's artifact message; asks `rustc` (`$RUSTC`, else `rustc`) which
-//! native libraries a static library with `std` needs (`--print native-static-libs` on an
-//! empty crate); compiles the C program with `$CC` (else `cc`) into
-//! `CARGO_TARGET_TMPDIR`, with `-std=c11 -Wall -Wextra -Werror -pedantic`; and runs it.
+//! How the C program is built and run: `tests/support/mod.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -19,11 +13,11 @@ use core::f32::consts::FRAC_PI_2;
 use mpc_core::{
     Agent, Config, Control, Driving, Error, FeatureVec, Libm, Model, Observation, Planner, State,
 };
+mod support;
+
 use mpc_ffi::*;
-use std::env;
-use std::path::{Path, PathBuf};
-use std::process::Command;
 use std::sync::OnceLock;
+use support::manifest_dir;
 
 const W1: [f32; 7] = [5.0, 0.0, 0.0, 0.0, 6.0, 50.0, 50.0];
 const W3: [f32; 6] = [3.0, 0.0, 0.0, 2.0, 10.0, 10.0];
@@ -40,112 +34,18 @@ const PLAN_B: [Control; 4] = [
     Control::new(0.0, 2.7),
 ];
 
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
-fn tmp_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpc-ffi-c");
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// Runs `cmd`, panicking with its output unless it succeeds; returns stdout and stderr.
-fn run(cmd: &mut Command) -> (String, String) {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n--- stdout\n{stdout}\n--- stderr\n{stderr}",
-        out.status
-    );
-    (stdout, stderr)
-}
-
-/// The path of `libmpc_ffi.a`, from cargo's artifact message.
-fn static_library() -> PathBuf {
-    // `CARGO_TARGET_TMPDIR` is `<target dir>/tmp`.
-    let target_dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .parent()
-        .expect("the tmp dir lies in the target dir");
-    // `cargo test` builds the library with the `test` profile, `cargo test --release`
-    // with `bench`: ask for the same, and cargo has nothing to rebuild.
-    let profile = if cfg!(debug_assertions) {
-        "test"
-    } else {
-        "bench"
-    };
-    let (stdout, _) = run(Command::new(env!("CARGO"))
-        .args(["build", "--lib", "-p", "mpc-ffi", "--message-format=json"])
-        .arg("--manifest-path")
-        .arg(manifest_dir().join("Cargo.toml"))
-        .args(["--profile", profile])
-        .arg("--target-dir")
-        .arg(target_dir));
-    for line in stdout.lines() {
-        let Ok(msg) = serde_json::from_str::<serde_json::Value>(line) else {
-            continue;
-        };
-        if msg["reason"] != "compiler-artifact" || msg["target"]["name"] != "mpc_ffi" {
-            continue;
-        }
-        for file in msg["filenames"].as_array().into_iter().flatten() {
-            if let Some(f) = file.as_str().filter(|f| f.ends_with(".a")) {
-                return PathBuf::from(f);
-            }
-        }
-    }
-    panic!("cargo reported no static library for mpc-ffi:\n{stdout}");
-}
-
-/// The native libraries a static library with `std` must be linked with, as `rustc`
-/// says for this toolchain.
-fn native_static_libs() -> Vec<String> {
-    let dir = tmp_dir();
-    let src = dir.join("probe.rs");
-    std::fs::write(&src, "").unwrap();
-    let rustc = env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
-    let (_, stderr) = run(Command::new(rustc)
-        .args(["--crate-type", "staticlib", "--crate-name", "ocd_probe"])
-        .args(["--print", "native-static-libs", "-o"])
-        .arg(dir.join("libocd_probe.a"))
-        .arg(&src));
-    let line = stderr
-        .lines()
-        .find_map(|l| l.split_once("native-static-libs:").map(|(_, libs)| libs))
-        .unwrap_or_else(|| panic!("rustc printed no native-static-libs:\n{stderr}"));
-    line.split_whitespace().map(str::to_owned).collect()
-}
-
 /// Builds and runs the C program once; its stdout.
 fn c_output() -> &'static str {
     static OUTPUT: OnceLock<String> = OnceLock::new();
     OUTPUT.get_or_init(|| {
-        let lib = static_library();
-        let exe = tmp_dir().join("test_step");
-        let cc = env::var("CC").unwrap_or_else(|_| "cc".into());
-        run(Command::new(cc)
-            .args([
-                "-std=c11",
-                "-Wall",
-                "-Wextra",
-                "-Werror",
-                "-pedantic",
-                "-O2",
-            ])
-            // The C side does no float arithmetic of its own, but keep it exact anyway.
-            .arg("-ffp-contract=off")
-            .arg("-I")
-            .arg(manifest_dir().join("include"))
-            .arg(manifest_dir().join("tests/c/test_step.c"))
-            .arg(&lib)
-            .args(native_static_libs())
-            .arg("-o")
-            .arg(&exe));
-        run(&mut Command::new(&exe)).0
+        let lib = support::static_library(&["--lib"], "mpc_ffi");
+        support::build_and_run(
+            &manifest_dir().join("tests/c/test_step.c"),
+            &[manifest_dir().join("include")],
+            &lib,
+            &support::tmp_dir("mpc-ffi-c"),
+            "test_step",
+        )
     })
 }
 

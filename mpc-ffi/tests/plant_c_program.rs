@@ -7,11 +7,7 @@
 //! with `OCD_FFI_WRITE_HEADER=1 cargo test -p mpc-ffi --test plant_c_program`. It
 //! compiles cleanly as C99, C11 and C++11 (`-Wall -Wextra -Werror -pedantic`).
 //!
-//! The program is built as `tests/c_program.rs` builds the car's: this test asks cargo
-//! for the example's static library (`cargo build -p mpc-ffi --example mass_ffi
-//! --message-format=json`, with this test binary's target directory and profile), asks
-//! `rustc` which native libraries a static library with `std` needs, compiles the C
-//! program with `$CC` (else `cc`) into `CARGO_TARGET_TMPDIR` and runs it.
+//! The program is built and run as the car's is, by `tests/support/mod.rs`.
 #![allow(
     clippy::unwrap_used,
     clippy::expect_used,
@@ -25,12 +21,15 @@ mod mass;
 
 use mass::{config, ocd_mass, MassPlanner, Reach, MASS};
 use mpc_core::{Auto, AutoFeatures, Dynamics, Fault, Libm, SVector};
+mod support;
+
 use mpc_ffi::*;
 use std::env;
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::{Command, Stdio};
 use std::sync::OnceLock;
+use support::manifest_dir;
 
 type X = SVector<f32, 2>;
 type U = SVector<f32, 1>;
@@ -40,87 +39,8 @@ const WEIGHTS: [f32; 2] = [1.0, 0.1];
 /// What the C program puts in a control buffer before a call.
 const UNTOUCHED: f32 = 12345.0;
 
-fn manifest_dir() -> &'static Path {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-}
-
 fn c_dir() -> PathBuf {
     manifest_dir().join("tests").join("c")
-}
-
-fn tmp_dir() -> PathBuf {
-    let dir = Path::new(env!("CARGO_TARGET_TMPDIR")).join("mpc-ffi-plant-c");
-    std::fs::create_dir_all(&dir).unwrap();
-    dir
-}
-
-/// Runs `cmd`, panicking with its output unless it succeeds; returns stdout and stderr.
-fn run(cmd: &mut Command) -> (String, String) {
-    let out = cmd
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run {cmd:?}: {e}"));
-    let stdout = String::from_utf8_lossy(&out.stdout).into_owned();
-    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
-    assert!(
-        out.status.success(),
-        "{cmd:?} failed ({}):\n--- stdout\n{stdout}\n--- stderr\n{stderr}",
-        out.status
-    );
-    (stdout, stderr)
-}
-
-/// The path of `libmass_ffi.a`, from cargo's artifact message.
-fn static_library() -> PathBuf {
-    // `CARGO_TARGET_TMPDIR` is `<target dir>/tmp`.
-    let target_dir = Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .parent()
-        .expect("the tmp dir lies in the target dir");
-    let profile = if cfg!(debug_assertions) {
-        "test"
-    } else {
-        "bench"
-    };
-    let (stdout, _) = run(Command::new(env!("CARGO"))
-        .args(["build", "-p", "mpc-ffi", "--example", "mass_ffi"])
-        .arg("--message-format=json")
-        .arg("--manifest-path")
-        .arg(manifest_dir().join("Cargo.toml"))
-        .args(["--profile", profile])
-        .arg("--target-dir")
-        .arg(target_dir));
-    for line in stdout.lines() {
-        let Ok(msg) = serde_json::from_str::<serde_json::Value>(line) else {
-            continue;
-        };
-        if msg["reason"] != "compiler-artifact" || msg["target"]["name"] != "mass_ffi" {
-            continue;
-        }
-        for file in msg["filenames"].as_array().into_iter().flatten() {
-            if let Some(f) = file.as_str().filter(|f| f.ends_with(".a")) {
-                return PathBuf::from(f);
-            }
-        }
-    }
-    panic!("cargo reported no static library for the mass_ffi example:\n{stdout}");
-}
-
-/// The native libraries a static library with `std` must be linked with, as `rustc`
-/// says for this toolchain.
-fn native_static_libs() -> Vec<String> {
-    let dir = tmp_dir();
-    let src = dir.join("probe.rs");
-    std::fs::write(&src, "").unwrap();
-    let rustc = env::var("RUSTC").unwrap_or_else(|_| "rustc".into());
-    let (_, stderr) = run(Command::new(rustc)
-        .args(["--crate-type", "staticlib", "--crate-name", "ocd_probe"])
-        .args(["--print", "native-static-libs", "-o"])
-        .arg(dir.join("libocd_probe.a"))
-        .arg(&src));
-    let line = stderr
-        .lines()
-        .find_map(|l| l.split_once("native-static-libs:").map(|(_, libs)| libs))
-        .unwrap_or_else(|| panic!("rustc printed no native-static-libs:\n{stderr}"));
-    line.split_whitespace().map(str::to_owned).collect()
 }
 
 /// Builds and runs the C program once; its stdout.
@@ -129,33 +49,18 @@ fn c_output() -> &'static str {
     OUTPUT.get_or_init(|| {
         // The program compiles against the header this build writes, so a stale
         // committed copy fails `committed_header_is_the_generated_one`, not this.
-        let include = tmp_dir().join("include");
+        let scratch = support::tmp_dir("mpc-ffi-plant-c");
+        let include = scratch.join("include");
         std::fs::create_dir_all(&include).unwrap();
         std::fs::write(include.join("ocd_mass.h"), ocd_mass::HEADER.to_string()).unwrap();
-        let lib = static_library();
-        let exe = tmp_dir().join("test_mass");
-        let cc = env::var("CC").unwrap_or_else(|_| "cc".into());
-        run(Command::new(cc)
-            .args([
-                "-std=c11",
-                "-Wall",
-                "-Wextra",
-                "-Werror",
-                "-pedantic",
-                "-O2",
-            ])
-            // The C side's own dynamics must round as Rust's do: no fused multiply-add.
-            .arg("-ffp-contract=off")
-            .arg("-I")
-            .arg(&include)
-            .arg("-I")
-            .arg(manifest_dir().join("include"))
-            .arg(c_dir().join("test_mass.c"))
-            .arg(&lib)
-            .args(native_static_libs())
-            .arg("-o")
-            .arg(&exe));
-        run(&mut Command::new(&exe)).0
+        let lib = support::static_library(&["--example", "mass_ffi"], "mass_ffi");
+        support::build_and_run(
+            &c_dir().join("test_mass.c"),
+            &[include, manifest_dir().join("include")],
+            &lib,
+            &scratch,
+            "test_mass",
+        )
     })
 }
 
