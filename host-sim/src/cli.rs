@@ -10,6 +10,7 @@ use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
+use std::sync::Arc;
 
 /// The version line of `--version`: the crate's version and the git commit it was built
 /// from.
@@ -92,9 +93,10 @@ struct TraceArgs {
 
 #[derive(Parser, Debug)]
 struct RunArgs {
-    /// A built-in scenario (`host-sim list`) or a TOML file.
+    /// A built-in scenario (`host-sim list`) or a TOML file [default with --weights
+    /// result.json: the scenario the result was tuned on, embedded in it].
     #[arg(long)]
-    scenario: String,
+    scenario: Option<String>,
     /// Cost weights: `true`, `paper`, a comma-separated list, or a tuner result .json
     /// (whose own starts, wind and math are replayed unless --seed or --start is given).
     #[arg(long, default_value = "true")]
@@ -267,7 +269,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             if let Some(j) = args.json.as_deref().filter(|j| *j != "-") {
                 check_output_path("--json", Path::new(j))?;
             }
-            let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
+            let task = run_scenario(registry, &args)?;
             let plan = run_plan(task.as_ref(), &args)?;
             match task.car() {
                 Some(sc) => run_command(sc, task.as_ref(), &args, &plan),
@@ -284,6 +286,61 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 None => plant_trace_command(task.as_ref(), args),
             }?)
         }
+    }
+}
+
+/// The scenario of `host-sim run`. With `--weights <result.json>` and no `--scenario`,
+/// or a `--scenario` that is the result's own scenario (its name, its path as the tuner
+/// was given it, or a file of a scenario of that name), the scenario the result was
+/// tuned on: the copy embedded in the result file ([`crate::result_scenario`]; a warning
+/// when the file at the recorded path, or the one given, differs). Otherwise
+/// `--scenario` as given.
+fn run_scenario(registry: &Registry, args: &RunArgs) -> Result<Arc<dyn Task>, CliError> {
+    if args.weights.ends_with(".json") {
+        let path = Path::new(&args.weights);
+        let (name, recorded, embedded) = crate::result_scenario::read_keys(path)?;
+        let own = args
+            .scenario
+            .as_deref()
+            .is_none_or(|s| s == name || s == recorded);
+        if own {
+            let found = crate::result_scenario::resolve(
+                registry,
+                path,
+                &name,
+                &recorded,
+                embedded.as_deref(),
+            )?;
+            for w in &found.warnings {
+                eprintln!("warning: {w}");
+            }
+            return Ok(found.task);
+        }
+        // The result's scenario under another path: still the embedded copy.
+        if let (Some(s), Some(text)) = (&args.scenario, &embedded) {
+            let given = registry.load(s).map_err(|e| e.to_string())?;
+            if given.name() == name {
+                let tuned =
+                    crate::result_scenario::resolve(registry, path, &name, &recorded, Some(text))?
+                        .task;
+                if tuned.to_toml() != given.to_toml() {
+                    eprintln!(
+                        "warning: --scenario {s} differs from the copy embedded in {}: using \
+                         the embedded copy (the result was tuned on it)",
+                        path.display()
+                    );
+                }
+                return Ok(tuned);
+            }
+            return Ok(given);
+        }
+    }
+    match &args.scenario {
+        Some(s) => Ok(registry.load(s).map_err(|e| e.to_string())?),
+        None => Err(usage(
+            "--scenario is required (it may be left out only with --weights <result.json>, \
+             whose own scenario is then used)",
+        )),
     }
 }
 
@@ -316,11 +373,12 @@ fn run_plan(task: &dyn Task, args: &RunArgs) -> Result<RunPlan, CliError> {
     let replay = if args.weights.ends_with(".json") && args.seed.is_none() && args.start.is_none() {
         let r = read_result_replay(Path::new(&args.weights))?;
         if let Some(s) = r.scenario.as_deref() {
-            if s != args.scenario && s != task.name() {
+            if s != task.name() {
                 return Err(usage(format!(
                     "--weights {}: the result was tuned on scenario {s}, not {}; pass --seed \
                      or --start to run its weights from a start of your own",
-                    args.weights, args.scenario
+                    args.weights,
+                    args.scenario.as_deref().unwrap_or(task.name())
                 )));
             }
         }

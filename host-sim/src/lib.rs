@@ -9,6 +9,7 @@
 pub mod cli;
 pub mod plot;
 pub mod report;
+pub mod result_scenario;
 pub mod rng;
 pub mod scenario;
 pub mod series;

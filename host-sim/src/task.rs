@@ -978,6 +978,11 @@ impl Registry {
         self
     }
 
+    /// Whether this registry reads scenario files of plant `name` (the car always).
+    pub fn has_plant(&self, name: &str) -> bool {
+        name == "car" || self.plants.iter().any(|(n, _)| *n == name)
+    }
+
     /// The built-in scenarios' names.
     pub fn builtin_names(&self) -> Vec<&'static str> {
         self.builtins.iter().map(|(n, _, _)| *n).collect()

@@ -47,6 +47,7 @@
 
 use crate::result::SearchResult;
 use host_sim::scenario::Scenario;
+use host_sim::Registry;
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
@@ -63,12 +64,16 @@ const RUSTFMT_WIDTH: usize = 100;
 /// One result to bake.
 #[derive(Clone, Debug)]
 pub struct Baked {
-    /// The result file as given on the command line (provenance).
+    /// The result file (provenance): as given on the command line, or relative to the
+    /// workspace root when it is inside the checkout ([`crate::outputs::shown_from_root`]).
     pub path: String,
     /// The result.
     pub result: SearchResult,
     /// The car scenario's number of lanes; `None` for a result of another plant.
     pub lanes: Option<usize>,
+    /// Warnings for standard error ([`crate::result::SearchResult::task`]: the scenario
+    /// at the recorded path differs from the copy embedded in the result).
+    pub warnings: Vec<String>,
 }
 
 /// Text that goes into a comment of the generated files: no line breaks or other
@@ -145,14 +150,30 @@ pub fn check_validation(baked: &[Baked], allow_worse: bool) -> Result<Vec<String
 /// matches its scenario's features, no scenario may appear twice, the car's results
 /// and other plants' are baked separately, every name is a [`check_name`] name, and no
 /// two names may give the same constant.
+///
+/// A car result's scenario is the copy embedded in the result file (older files: the
+/// scenario its `settings.scenario` names), so a result file bakes from any folder. A
+/// result file inside the current checkout is named in the generated comments by its
+/// path from the workspace root, so the same results give the same bytes from any
+/// folder of the checkout.
 pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
+    load_with_registry(&Registry::car(), paths)
+}
+
+/// [`load`], with the plants of `registry`: a result of another plant that it knows
+/// and that embeds its scenario has that scenario checked too (it parses, with the
+/// result's features; a warning when the file at the recorded path differs). A result
+/// of a plant the registry does not know is baked from the result file alone.
+pub fn load_with_registry(registry: &Registry, paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
     if paths.is_empty() {
         return Err("bake needs at least one result file".into());
     }
+    let root = crate::outputs::workspace_root();
     let mut out: Vec<Baked> = Vec::new();
     for path in paths {
         let result = SearchResult::read(path).map_err(|e| e.to_string())?;
-        check_comment_text("the result file", &path.display().to_string())?;
+        let shown = crate::outputs::shown_from_root(path, root.as_deref());
+        check_comment_text("the result file", &shown)?;
         check_name("scenario", &result.scenario).map_err(|e| format!("{}: {e}", path.display()))?;
         check_name("plant", &result.plant).map_err(|e| format!("{}: {e}", path.display()))?;
         for f in &result.feature_names {
@@ -178,16 +199,22 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
             }
         }
         if !result.is_car() {
-            out.push(load_plant(path, result)?);
+            let warnings = if result.scenario_toml.is_some() && registry.has_plant(&result.plant) {
+                result.task(registry, path)?.warnings
+            } else {
+                Vec::new()
+            };
+            let mut b = load_plant(path, result)?;
+            b.path = shown;
+            b.warnings = warnings;
+            out.push(b);
             continue;
         }
-        let scenario = Scenario::load(&result.settings.scenario).map_err(|e| {
-            format!(
-                "{}: its scenario {:?} cannot be loaded: {e}",
-                path.display(),
-                result.settings.scenario
-            )
-        })?;
+        let found = result.task(registry, path)?;
+        let scenario: &Scenario = found
+            .task
+            .car()
+            .ok_or_else(|| format!("{}: its scenario is not one of the car's", path.display()))?;
         let best = result
             .best
             .as_ref()
@@ -214,10 +241,12 @@ pub fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
                 expected
             ));
         }
+        let lanes = scenario.lanes;
         out.push(Baked {
-            path: path.display().to_string(),
+            path: shown,
             result,
-            lanes: Some(scenario.lanes),
+            lanes: Some(lanes),
+            warnings: found.warnings,
         });
     }
     generic_names(&out)?;
@@ -247,6 +276,7 @@ fn load_plant(path: &Path, result: SearchResult) -> Result<Baked, String> {
         path: path.display().to_string(),
         result,
         lanes: None,
+        warnings: Vec::new(),
     })
 }
 
@@ -586,18 +616,38 @@ pub fn generate(baked: &[Baked]) -> (String, String) {
     (rust_module(baked, &command), c_header(baked, &command))
 }
 
-/// Where to write the Rust module and the C header of `baked`: the paths given, or for
-/// the car's results the defaults [`RUST_OUT`] and [`HEADER_OUT`]; another plant's
-/// results need both paths.
+/// Where to write the Rust module and the C header of `baked`: the paths given
+/// (relative to the current folder), or for the car's results the defaults [`RUST_OUT`]
+/// and [`HEADER_OUT`] in the workspace root of the current folder
+/// ([`crate::outputs::workspace_root`]); outside a checkout there is no default, and
+/// another plant's results always need both paths.
 pub fn outputs(
     baked: &[Baked],
     rust: Option<&Path>,
     header: Option<&Path>,
 ) -> Result<(PathBuf, PathBuf), String> {
     if all_car(baked) {
+        if let (Some(r), Some(h)) = (rust, header) {
+            return Ok((r.to_owned(), h.to_owned()));
+        }
+        let root = crate::outputs::workspace_root().ok_or_else(|| {
+            let here = std::env::current_dir()
+                .map(|d| d.display().to_string())
+                .unwrap_or_else(|_| ".".into());
+            format!(
+                "not in an ocd-mpc checkout (no workspace Cargo.toml with mpc-core/ in {here} \
+                 or above it), so there is no default for {}: give --rust <file.rs> and \
+                 --header <file.h>",
+                match (rust, header) {
+                    (None, None) => format!("--rust ({RUST_OUT}) and --header ({HEADER_OUT})"),
+                    (Some(_), _) => format!("--header ({HEADER_OUT})"),
+                    (None, Some(_)) => format!("--rust ({RUST_OUT})"),
+                }
+            )
+        })?;
         return Ok((
-            rust.unwrap_or(Path::new(RUST_OUT)).to_owned(),
-            header.unwrap_or(Path::new(HEADER_OUT)).to_owned(),
+            rust.map_or_else(|| root.join(RUST_OUT), Path::to_owned),
+            header.map_or_else(|| root.join(HEADER_OUT), Path::to_owned),
         ));
     }
     match (rust, header) {

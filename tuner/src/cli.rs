@@ -18,11 +18,14 @@
 //! - `search`: any scenario the registry knows (a built-in name, or a scenario file of
 //!   one of its plants); `--inits` and `--sigma0` default to the scenario file's search
 //!   defaults (the paper's 1 and 0.05 for the car); `--wind` needs a task with wind.
-//! - `bake`: result files of the car (into `mpc-core` and `include/` by default) or of
-//!   any other plant (`--rust <path> --header <path>` required); see [`crate::bake`].
+//! - `bake`: result files of the car (into `mpc-core` and `include/` of the checkout
+//!   the current folder is in by default, [`crate::outputs`]) or of any other plant
+//!   (`--rust <path> --header <path>` required); see [`crate::bake`].
 //! - `study`: the design study of any scenario ([`crate::study`]): trials of CMA-ES and
 //!   random search, C against C′ in training and held out, the task's goal.
-//! - `reproduce`: the paper's results, always on the car.
+//! - `reproduce`: the paper's results, always on the car, into `target/reproduce` of the
+//!   checkout by default ([`crate::outputs`]; `--out report` regenerates the committed
+//!   report).
 
 use crate::result::SearchResult;
 use crate::search::{
@@ -60,12 +63,17 @@ enum Command {
     Search(SearchArgs),
     /// Regenerate the paper's results (tables and plots) into a folder (the car).
     Reproduce {
-        /// The folder to write.
-        #[arg(short, long, default_value = "report")]
-        out: PathBuf,
+        /// The folder to write: new, empty, or an earlier reproduce output (it holds
+        /// .tuner-reproduce) [default: target/reproduce in the workspace root, else in
+        /// the current folder]. `--out report` regenerates the committed report.
+        #[arg(short, long)]
+        out: Option<PathBuf>,
         /// A small run (for CI): fewer trials, replicates and evaluations.
         #[arg(long)]
         quick: bool,
+        /// No progress bar (it is drawn only on a terminal).
+        #[arg(short, long)]
+        quiet: bool,
     },
     /// The design study of one scenario of any plant: searches of seeds 1..=trials
     /// (CMA-ES and random search), C against C' in training and on held-out starts, and
@@ -86,13 +94,17 @@ enum Command {
         /// The controller's math.
         #[arg(long, value_enum, default_value_t = MathChoice::Libm)]
         math: MathChoice,
-        /// The folder to write.
+        /// The folder to write: new, empty, or an earlier study output (it holds
+        /// .tuner-study).
         #[arg(short, long)]
         out: PathBuf,
         /// A small run (for CI): 2 trials of 18 evaluations, 4 held-out starts (overrides
         /// --trials, --budget and --test-starts).
         #[arg(long)]
         quick: bool,
+        /// No progress bar (it is drawn only on a terminal).
+        #[arg(short, long)]
+        quiet: bool,
     },
     /// Bake result files into Rust constants and a C header (the car's: into mpc-core
     /// and include/ by default).
@@ -100,12 +112,14 @@ enum Command {
         /// Tuner result files, one per scenario (all of the car, or none).
         #[arg(required = true)]
         results: Vec<PathBuf>,
-        /// The Rust module to write [default for the car's results:
-        /// mpc-core/src/tuned.rs; required for other plants'].
+        /// The Rust module to write [default for the car's results: mpc-core/src/tuned.rs
+        /// of the checkout the current folder is in; required outside one and for other
+        /// plants'].
         #[arg(long)]
         rust: Option<PathBuf>,
-        /// The C header to write [default for the car's results: include/ocd_weights.h;
-        /// required for other plants'].
+        /// The C header to write [default for the car's results: include/ocd_weights.h of
+        /// the checkout the current folder is in; required outside one and for other
+        /// plants'].
         #[arg(long)]
         header: Option<PathBuf>,
         /// Bake a result even when its held-out check (`validation`, from `tuner search
@@ -203,13 +217,27 @@ where
 fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Search(args) => search(registry, args),
-        Command::Reproduce { out, quick } => {
+        Command::Reproduce { out, quick, quiet } => {
             let plan = if quick {
                 crate::reproduce::Plan::quick()
             } else {
                 crate::reproduce::Plan::full()
             };
-            let report = crate::reproduce::run_all(plan, quick)?;
+            let out = out.unwrap_or_else(|| {
+                crate::outputs::workspace_root()
+                    .unwrap_or_default()
+                    .join(crate::outputs::REPRODUCE_DEFAULT)
+            });
+            // The folder first: a bad --out is found before the experiments.
+            crate::outputs::prepare_dir(&out, "tuner reproduce", crate::outputs::REPRODUCE_MARKER)?;
+            let before = crate::reproduce::searches_done();
+            let report = crate::progress::polled(
+                quiet,
+                crate::reproduce::planned_searches(&plan),
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} searches",
+                || crate::reproduce::searches_done() - before,
+                || crate::reproduce::run_all(plan, quick),
+            )?;
             let files = crate::reproduce::write(&report, &out)?;
             print_out(&crate::reproduce::markdown(&report))?;
             for f in files {
@@ -225,6 +253,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             math,
             out,
             quick,
+            quiet,
         } => {
             let plan = if quick {
                 crate::study::StudyPlan {
@@ -240,9 +269,22 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 }
             };
             // The folder first: a bad --out is found before the searches, not after.
-            std::fs::create_dir_all(&out).map_err(|e| format!("--out {}: {e}", out.display()))?;
-            let st =
-                crate::study::run(registry, &scenario, &plan, &[Method::Cmaes, Method::Random])?;
+            crate::outputs::prepare_dir(&out, "tuner study", crate::outputs::STUDY_MARKER)?;
+            let methods = [Method::Cmaes, Method::Random];
+            let mut progress = Bar(crate::progress::bar(
+                quiet,
+                plan.trials * methods.len() * plan.budget,
+                "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations",
+            ));
+            let st = crate::study::run_with_progress(
+                registry,
+                &scenario,
+                &plan,
+                &methods,
+                &mut progress,
+            );
+            progress.0.finish_and_clear();
+            let st = st?;
             let files = crate::study::write(&st, &out)?;
             print_out(&crate::study::markdown(&st))?;
             print_out(&format!("study took {:.1} s\n", st.seconds))?;
@@ -257,7 +299,10 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             header,
             allow_worse,
         } => {
-            let baked = crate::bake::load(&results)?;
+            let baked = crate::bake::load_with_registry(registry, &results)?;
+            for warning in baked.iter().flat_map(|b| &b.warnings) {
+                eprintln!("warning: {warning}");
+            }
             for warning in crate::bake::check_validation(&baked, allow_worse)? {
                 eprintln!("warning: {warning}");
             }
@@ -440,18 +485,14 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     ))?)
 }
 
-/// The progress bar on standard error (hidden with --quiet).
+/// The progress bar on standard error (hidden with --quiet, and when standard error is
+/// not a terminal).
 fn progress_bar(quiet: bool, budget: usize) -> Bar {
-    if quiet {
-        return Bar(indicatif::ProgressBar::hidden());
-    }
-    let b = indicatif::ProgressBar::new(budget as u64);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
+    Bar(crate::progress::bar(
+        quiet,
+        budget,
         "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}",
-    ) {
-        b.set_style(style);
-    }
-    Bar(b)
+    ))
 }
 
 /// The summary of a search, ending with the line `last` (where the result went).

@@ -12,6 +12,8 @@
 pub mod bake;
 pub mod cli;
 pub mod cmaes;
+pub mod outputs;
+pub mod progress;
 pub mod report_plot;
 pub mod reproduce;
 pub mod result;

@@ -10,7 +10,7 @@
 //!   C + terminal and on C' + terminal (C' tuned with the terminal in the loop).
 //! - Math: weights tuned with one math choice run with another.
 
-use crate::search::{normalize, search, start_seed, Method, Problem, Quiet, Search, Settings};
+use crate::search::{normalize, start_seed, Method, Problem, Quiet, Search, Settings};
 use crate::value::value_iteration;
 use host_sim::rng::Rng;
 use host_sim::scenario::Scenario;
@@ -21,6 +21,29 @@ use std::sync::Arc;
 
 /// The paper scenarios, by name.
 pub const SCENARIOS: [&str; 3] = ["finite-horizon", "local-opt", "replanning"];
+
+/// The searches the experiments of this process have finished so far: what `tuner
+/// reproduce`'s progress bar counts (against [`planned_searches`]).
+static SEARCHES_DONE: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+
+/// The searches the experiments of this process have finished so far (every search of
+/// [`run_all`] adds one).
+pub fn searches_done() -> usize {
+    SEARCHES_DONE.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// How many searches [`run_all`] runs for `plan`.
+pub fn planned_searches(plan: &Plan) -> usize {
+    let per_scenario = 2 * plan.trials * 2 + plan.n_inits.len() * plan.replicates + MATHS.len();
+    SCENARIOS.len() * per_scenario + 2 * plan.trials
+}
+
+/// A whole search of the car in memory ([`crate::search::search`]), counted.
+fn search(settings: Settings) -> Result<crate::result::SearchResult, crate::search::Error> {
+    let r = crate::search::search(settings);
+    SEARCHES_DONE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+    r
+}
 
 /// How much to run.
 #[derive(Clone, Debug)]
@@ -273,6 +296,7 @@ pub fn terminal(plan: &Plan) -> Result<TerminalStudy, String> {
         let with = Search::with_problem(s, problem)
             .and_then(|x| x.run(None, &mut Quiet))
             .map_err(|e| e.to_string())?;
+        SEARCHES_DONE.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
         study.plain.push(plain.baseline.fitness);
         study.surrogate.push(own_best(&plain)?);
         study.with_terminal.push(with.baseline.fitness);

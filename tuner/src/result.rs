@@ -7,7 +7,9 @@
 //! order: `[px, py, v, h]` for the car), `baseline` (`weights`, `fitness`), `best`
 //! (`weights`, `fitness`), `evaluations` (each `weights`, `fitness`), `provenance`
 //! (`crate_version`, `git_commit`, `seed`), and, after `tuner search --validate N`,
-//! `validation` (`starts`, `true_weights`, `best`: the held-out check). Weights are cost weights normalized to unit
+//! `validation` (`starts`, `true_weights`, `best`: the held-out check), and
+//! `scenario_toml` (the scenario tuned on, embedded as its canonical TOML; absent in
+//! files written before it). Weights are cost weights normalized to unit
 //! length, in feature order.
 
 use crate::search::{Method, Settings};
@@ -134,6 +136,12 @@ pub struct SearchResult {
     pub validation: Option<Validation>,
     /// Where the result came from.
     pub provenance: Provenance,
+    /// The scenario the search was tuned on, embedded: its canonical TOML
+    /// ([`host_sim::Task::to_toml`], the text the search's journal pins), so that the
+    /// file works from any folder and after the scenario file is moved, edited or
+    /// deleted ([`SearchResult::task`]). Absent in files written before it.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenario_toml: Option<String>,
 }
 
 /// A result file that cannot be used.
@@ -181,6 +189,45 @@ impl SearchResult {
         self.best
             .as_ref()
             .is_some_and(|b| b.fitness < self.baseline.fitness)
+    }
+
+    /// The scenario this result was tuned on ([`host_sim::result_scenario::resolve`]):
+    /// the embedded copy (`scenario_toml`), with a warning when the scenario at the
+    /// recorded name or path differs from it; for an older file without it, the scenario
+    /// loaded through `settings.scenario`. `path` is the result file, for messages. The
+    /// scenario must be of the result's plant and have its features.
+    pub fn task(
+        &self,
+        registry: &host_sim::Registry,
+        path: &Path,
+    ) -> Result<host_sim::result_scenario::ResultScenario, String> {
+        let found = host_sim::result_scenario::resolve(
+            registry,
+            path,
+            &self.scenario,
+            &self.settings.scenario,
+            self.scenario_toml.as_deref(),
+        )?;
+        let task = &found.task;
+        if task.plant() != self.plant {
+            return Err(format!(
+                "{}: the result is of plant {}, but its scenario {} is of plant {}",
+                path.display(),
+                self.plant,
+                task.name(),
+                task.plant()
+            ));
+        }
+        if task.feature_names() != self.feature_names {
+            return Err(format!(
+                "{}: features {:?} do not match scenario {}'s {:?}",
+                path.display(),
+                self.feature_names,
+                task.name(),
+                task.feature_names()
+            ));
+        }
+        Ok(found)
     }
 
     /// The result as pretty JSON.
@@ -346,6 +393,13 @@ impl SearchResult {
         }
         if self.scenario.is_empty() {
             return bad("scenario", "empty");
+        }
+        if self
+            .scenario_toml
+            .as_deref()
+            .is_some_and(|t| t.trim().is_empty())
+        {
+            return bad("scenario_toml", "empty");
         }
         Ok(())
     }

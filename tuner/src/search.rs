@@ -1110,7 +1110,7 @@ impl Search {
                 Optimizer::Random { words, spare }
             }
         };
-        let result = SearchResult {
+        let mut result = SearchResult {
             format: result::FORMAT.to_owned(),
             scenario: problem.task.name().to_owned(),
             plant: problem.task.plant().to_owned(),
@@ -1126,8 +1126,11 @@ impl Search {
             validation: None,
             provenance: Provenance::now(settings.seed),
             settings,
+            scenario_toml: None,
         };
         let scenario_toml = problem.task.to_toml();
+        // The result file embeds the scenario it was tuned on: the text the journal pins.
+        result.scenario_toml = Some(scenario_toml.clone());
         Ok(Self {
             problem,
             result,

@@ -21,7 +21,7 @@
 
 use crate::reproduce::{mean_se, test_seeds, MeanSe};
 use crate::result::SearchResult;
-use crate::search::{normalize, Method, Problem, Quiet, Search, Settings};
+use crate::search::{normalize, Method, Problem, Progress, Quiet, Search, Settings};
 use host_sim::task::{Registry, Task, TaskRun};
 use host_sim::world::MathChoice;
 use rayon::prelude::*;
@@ -201,6 +201,33 @@ pub fn run(
     plan: &StudyPlan,
     methods: &[Method],
 ) -> Result<Study, String> {
+    run_with_progress(registry, scenario, plan, methods, &mut Quiet)
+}
+
+/// A study's searches as one count for a [`Progress`]: the evaluations of every search
+/// so far, against `trials × methods × budget` (the best fitness is the current
+/// search's).
+struct Overall<'a> {
+    inner: &'a mut dyn Progress,
+    before: usize,
+    total: usize,
+}
+
+impl Progress for Overall<'_> {
+    fn update(&mut self, done: usize, _budget: usize, best: f64) {
+        self.inner.update(self.before + done, self.total, best);
+    }
+}
+
+/// [`run`], reporting to `progress` after every generation of every search: the
+/// evaluations done of all the study's searches, out of `trials × methods × budget`.
+pub fn run_with_progress(
+    registry: &Registry,
+    scenario: &str,
+    plan: &StudyPlan,
+    methods: &[Method],
+    progress: &mut dyn Progress,
+) -> Result<Study, String> {
     if plan.trials == 0 || plan.budget == 0 || methods.is_empty() {
         return Err("a study needs at least one trial, one evaluation and one method".into());
     }
@@ -224,12 +251,17 @@ pub fn run(
         let mut methods_out = Vec::new();
         let mut starts = Vec::new();
         let mut baseline = None;
-        for &method in methods {
+        for (m, &method) in methods.iter().enumerate() {
             let s = settings_for(method, seed);
             let problem = Problem::with_task(task.clone(), &s).map_err(|e| e.to_string())?;
             starts.clone_from(&problem.starts);
+            let mut overall = Overall {
+                inner: &mut *progress,
+                before: ((seed as usize - 1) * methods.len() + m) * plan.budget,
+                total: plan.trials * methods.len() * plan.budget,
+            };
             let result = Search::with_problem(s, problem)
-                .and_then(|search| search.run(None, &mut Quiet))
+                .and_then(|search| search.run(None, &mut overall))
                 .map_err(|e| e.to_string())?;
             if baseline.is_none() {
                 let b = outcomes(task.as_ref(), &true_w, &starts, plan.math)?;

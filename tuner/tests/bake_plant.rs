@@ -272,12 +272,14 @@ fn names_that_give_the_same_constant_mixed_plants_and_missing_paths_are_refused(
     let (r, h) = outputs(&baked, Some(Path::new("x.rs")), Some(Path::new("x.h"))).expect("given");
     assert_eq!((r, h), (PathBuf::from("x.rs"), PathBuf::from("x.h")));
     let car = load(&[root().join("results/finite-horizon.json")]).expect("car");
+    // The defaults are the checkout's files (the test runs in tuner/, inside it).
     let (r, h) = outputs(&car, None, None).expect("defaults");
+    let canon = |p: PathBuf| std::fs::canonicalize(p).expect("exists");
     assert_eq!(
-        (r, h),
+        (canon(r), canon(h)),
         (
-            PathBuf::from(tuner::bake::RUST_OUT),
-            PathBuf::from(tuner::bake::HEADER_OUT)
+            canon(root().join(tuner::bake::RUST_OUT)),
+            canon(root().join(tuner::bake::HEADER_OUT))
         )
     );
     let _ = std::fs::remove_dir_all(&d);
