@@ -182,7 +182,6 @@ fn tuned_moved_and_replayed(tag: &str, toml: &str, budget: &str, car: bool) -> (
     assert!(warn.contains("differs from the copy embedded"), "{warn}");
     assert_eq!(numbers, numbers_a);
     std::fs::remove_file(c.join("my.toml")).expect("removed");
-    let _ = std::fs::remove_dir_all(&b.join("none"));
     (c, moved)
 }
 
