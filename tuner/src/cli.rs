@@ -24,6 +24,7 @@
 //!   random search, C against C′ in training and held out, the task's goal.
 //! - `reproduce`: the paper's results, always on the car.
 
+use crate::portfolio::Strategy;
 use crate::result::SearchResult;
 use crate::search::{
     checkpoint_path, kill_point, write_atomically, Method, OutputLock, Problem, Progress, Search,
@@ -124,9 +125,26 @@ struct SearchArgs {
     /// The search method.
     #[arg(long, value_enum, default_value_t = Method::Cmaes)]
     method: Method,
-    /// Candidate evaluations.
-    #[arg(long, default_value_t = 85)]
-    budget: usize,
+    /// Candidate evaluations [default: 85, the paper's; with --time: 1000000, so the
+    /// clock decides]. With --time, the search stops at whichever comes first.
+    #[arg(long)]
+    budget: Option<usize>,
+    /// A wall-clock budget in seconds for this invocation (a resumed search gets its
+    /// own --time afresh): the search stops at the first generation boundary after it,
+    /// but never before the paper's first 85 evaluations. The result records the
+    /// evaluations done (`run.evaluations`): `--budget` with that count repeats it bit
+    /// for bit. Implies --strategy bipop unless --strategy is given.
+    #[arg(long)]
+    time: Option<f64>,
+    /// How the evaluations are spent: `single` (one run of --method: the paper's
+    /// protocol; the default without --time), `bipop` (the default with --time) or
+    /// `explore`; both portfolios start with exactly the paper's CMA-ES.
+    #[arg(long, value_enum)]
+    strategy: Option<Strategy>,
+    /// Write a convergence plot (best fitness so far against evaluations and against
+    /// wall time) to this file (.svg or .png); the result then records its trajectory.
+    #[arg(long)]
+    plot: Option<PathBuf>,
     /// Start states per fitness evaluation, sampled from the scenario [default: the
     /// scenario file's, else 1].
     #[arg(long)]
@@ -302,10 +320,21 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
         .load(&args.scenario)
         .map_err(|e| format!("scenario: {e}"))?;
     let defaults = Settings::for_task(&args.scenario, task.as_ref());
+    let strategy = args
+        .strategy
+        .unwrap_or(if args.time.is_some() && method == Method::Cmaes {
+            Strategy::Bipop
+        } else {
+            Strategy::Single
+        });
+    let budget = args
+        .budget
+        .unwrap_or(if args.time.is_some() { 1_000_000 } else { 85 });
     let s = Settings {
         scenario: args.scenario.clone(),
         method,
-        budget: args.budget,
+        budget,
+        strategy,
         inits: args.inits.unwrap_or(defaults.inits),
         nominal_start: args.nominal_start,
         seed: args.seed,
@@ -364,12 +393,23 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     } else {
         check_out(&args.out)?;
     }
+    if let Some(plot) = &args.plot {
+        check_plot(plot).map_err(CliError::Usage)?;
+    }
+    if let Some(t) = args.time {
+        if !(t.is_finite() && t > 0.0 && t <= 1e7) {
+            return Err(CliError::Usage(format!(
+                "--time {t}: must be a number of seconds above 0 and at most 1e7"
+            )));
+        }
+    }
     let (settings, problem) = settings(registry, &args)?;
     // The held-out check reuses the loaded task (the search takes the problem).
     let held_out = problem.clone();
     if to_stdout {
-        let mut progress = progress_bar(args.quiet, settings.budget);
-        let search = Search::with_problem(settings, problem).map_err(|e| e.to_string())?;
+        let mut progress = progress_bar(args.quiet, settings.budget, args.time.is_some());
+        let mut search = Search::with_problem(settings, problem).map_err(|e| e.to_string())?;
+        timing(&mut search, &args)?;
         let mut result = search.run(None, &mut progress).map_err(|e| e.to_string())?;
         progress.0.finish_and_clear();
         if args.validate > 0 {
@@ -379,6 +419,9 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
             );
         }
         print_out(&result.to_json())?;
+        if let Some(plot) = &args.plot {
+            crate::convergence_plot::search_plot(&result, plot)?;
+        }
         eprint!(
             "{}",
             summary_text(&result, "wrote the result to standard output")
@@ -419,7 +462,13 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         }
         Search::with_problem(settings, problem).map_err(|e| e.to_string())?
     };
-    let mut progress = progress_bar(args.quiet, search.result().settings.budget);
+    let mut search = search;
+    timing(&mut search, &args)?;
+    let mut progress = progress_bar(
+        args.quiet,
+        search.result().settings.budget,
+        args.time.is_some(),
+    );
     let mut result = search
         .run(Some(&checkpoint), &mut progress)
         .map_err(|e| e.to_string())?;
@@ -431,6 +480,9 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         );
     }
     write_atomically(&args.out, &result.to_json()).map_err(|e| e.to_string())?;
+    if let Some(plot) = &args.plot {
+        crate::convergence_plot::search_plot(&result, plot)?;
+    }
     kill_point(&|| "after writing the result, before removing the checkpoint".to_owned());
     let _ = std::fs::remove_file(&checkpoint);
     drop(lock);
@@ -440,15 +492,48 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     ))?)
 }
 
+/// The time limit (`--time`) and the trajectory (`--time`, `--plot`) of a search.
+fn timing(search: &mut Search, args: &SearchArgs) -> Result<(), String> {
+    if let Some(t) = args.time {
+        search.set_time_limit(t).map_err(|e| e.to_string())?;
+    }
+    if args.plot.is_some() {
+        search.record_trajectory();
+    }
+    Ok(())
+}
+
+/// Refuses a `--plot` file of an unknown format before the search.
+fn check_plot(plot: &Path) -> Result<(), String> {
+    let ext = plot
+        .extension()
+        .map(|e| e.to_string_lossy().to_lowercase())
+        .unwrap_or_default();
+    if ext != "svg" && ext != "png" {
+        return Err(format!(
+            "--plot {}: unknown plot format {ext:?} (use .svg or .png)",
+            plot.display()
+        ));
+    }
+    if plot.is_dir() {
+        return Err(format!("--plot {}: is a directory", plot.display()));
+    }
+    Ok(())
+}
+
 /// The progress bar on standard error (hidden with --quiet).
-fn progress_bar(quiet: bool, budget: usize) -> Bar {
+fn progress_bar(quiet: bool, budget: usize, timed: bool) -> Bar {
     if quiet {
         return Bar(indicatif::ProgressBar::hidden());
     }
     let b = indicatif::ProgressBar::new(budget as u64);
-    if let Ok(style) = indicatif::ProgressStyle::with_template(
-        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}",
-    ) {
+    // With --time the clock, not the budget, usually ends the search: no bar.
+    let template = if timed {
+        "{spinner} [{elapsed_precise}] {pos} evaluations, {msg}"
+    } else {
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations, {msg}"
+    };
+    if let Ok(style) = indicatif::ProgressStyle::with_template(template) {
         b.set_style(style);
     }
     Bar(b)
@@ -473,6 +558,23 @@ fn summary_text(r: &SearchResult, last: &str) -> String {
         r.settings.seed,
         if r.settings.wind { ", wind" } else { "" }
     );
+    if let Some(run) = &r.run {
+        let _ = writeln!(
+            s,
+            "strategy {}: {} phase(s), stopped by the {}{}",
+            run.strategy.name(),
+            run.phases.len().max(1),
+            if run.stopped_by == "time" {
+                "time limit"
+            } else {
+                "budget"
+            },
+            run.time_limit_seconds.map_or(String::new(), |t| format!(
+                " (--time {t}; --budget {} repeats it)",
+                run.evaluations
+            ))
+        );
+    }
     let _ = writeln!(s, "true weights' fitness: {}", r.baseline.fitness);
     if let Some(b) = &r.best {
         let _ = writeln!(s, "best fitness found:    {}", b.fitness);

@@ -37,6 +37,9 @@ pub struct Plan {
     pub bootstrap: usize,
     /// Evaluations per search.
     pub budget: usize,
+    /// Evaluations of the time-budget study's portfolio and random searches
+    /// ([`crate::time_study`]; 0 skips the study).
+    pub time_budget_evaluations: usize,
 }
 
 impl Plan {
@@ -50,6 +53,7 @@ impl Plan {
             test_starts: 24,
             bootstrap: 2000,
             budget: 85,
+            time_budget_evaluations: crate::time_study::FULL_EVALUATIONS,
         }
     }
 
@@ -63,6 +67,7 @@ impl Plan {
             test_starts: 6,
             bootstrap: 500,
             budget: 30,
+            time_budget_evaluations: crate::time_study::QUICK_EVALUATIONS,
         }
     }
 }
@@ -348,6 +353,8 @@ pub struct Report {
     pub terminal: TerminalStudy,
     /// Cross-math.
     pub cross_math: Vec<CrossMath>,
+    /// The time-budget study (empty when the plan skips it).
+    pub time_budget: Vec<crate::time_study::TimeBudget>,
     /// Wall time, seconds.
     pub seconds: f64,
 }
@@ -360,6 +367,11 @@ pub fn run_all(plan: Plan, quick: bool) -> Result<Report, String> {
     let generalization = generalization(&plan)?;
     let terminal = terminal(&plan)?;
     let cross_math = cross_math(&plan)?;
+    let time_budget = if plan.time_budget_evaluations > 0 {
+        crate::time_study::run(plan.trials, plan.time_budget_evaluations, plan.test_starts)?
+    } else {
+        Vec::new()
+    };
     Ok(Report {
         plan,
         quick,
@@ -368,6 +380,7 @@ pub fn run_all(plan: Plan, quick: bool) -> Result<Report, String> {
         generalization,
         terminal,
         cross_math,
+        time_budget,
         seconds: clock.elapsed().as_secs_f64(),
     })
 }
@@ -518,7 +531,7 @@ pub fn markdown(r: &Report) -> String {
             );
         }
     }
-    s
+    s + &crate::time_study::markdown(&r.time_budget)
 }
 
 /// Writes the report (Markdown and SVG plots) into `dir`; returns the files written.
@@ -530,5 +543,7 @@ pub fn write(r: &Report, dir: &Path) -> Result<Vec<PathBuf>, String> {
     crate::report_plot::generalization(r, &gen)?;
     let red = dir.join("reductions.svg");
     crate::report_plot::reductions(r, &red)?;
-    Ok(vec![md, gen, red])
+    let mut files = vec![md, gen, red];
+    files.extend(crate::time_study::write_plots(&r.time_budget, dir)?);
+    Ok(files)
 }

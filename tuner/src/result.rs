@@ -7,9 +7,13 @@
 //! order: `[px, py, v, h]` for the car), `baseline` (`weights`, `fitness`), `best`
 //! (`weights`, `fitness`), `evaluations` (each `weights`, `fitness`), `provenance`
 //! (`crate_version`, `git_commit`, `seed`), and, after `tuner search --validate N`,
-//! `validation` (`starts`, `true_weights`, `best`: the held-out check). Weights are cost weights normalized to unit
+//! `validation` (`starts`, `true_weights`, `best`: the held-out check), after a portfolio
+//! or `--time` search `run` (`strategy`, `time_limit_seconds`, `stopped_by`,
+//! `evaluations`, `phases`), and with `--time` or `--plot` `trajectory` (each
+//! `evaluations`, `seconds`, `best`; the wall times vary from run to run). Weights are cost weights normalized to unit
 //! length, in feature order.
 
+use crate::portfolio::{Phase, Strategy};
 use crate::search::{Method, Settings};
 use serde::{Deserialize, Serialize};
 use std::fmt;
@@ -80,6 +84,42 @@ impl Validation {
     }
 }
 
+/// How a portfolio or time-limited search ran (`run`): its strategy, the time limit, why
+/// it stopped and its phases. Only `time_limit_seconds` and `stopped_by` depend on the
+/// clock; the phases follow from the evaluations.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RunInfo {
+    /// The strategy (`settings.strategy`, repeated for the reader).
+    pub strategy: Strategy,
+    /// `--time`: the wall-clock limit of the last invocation, seconds (absent without).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub time_limit_seconds: Option<f64>,
+    /// What ended the search: `"budget"` (the evaluation budget was spent) or `"time"`.
+    pub stopped_by: String,
+    /// The evaluations done: `--budget` with this count and the same strategy repeats
+    /// the search bit for bit.
+    pub evaluations: usize,
+    /// The portfolio's phases, in order (empty for the `single` strategy).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub phases: Vec<Phase>,
+}
+
+/// One point of a search's convergence trajectory (`trajectory`): after a generation,
+/// the evaluations so far, the wall time since the search started (over every
+/// invocation: varies from run to run) and the best fitness so far.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrajectoryPoint {
+    /// Evaluations so far.
+    pub evaluations: usize,
+    /// Wall-clock seconds since the search started (not deterministic).
+    pub seconds: f64,
+    /// The best finite fitness so far (absent before any).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub best: Option<f64>,
+}
+
 /// Where a result came from.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -132,6 +172,13 @@ pub struct SearchResult {
     /// The held-out check (absent in files written before it, or with `--validate 0`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub validation: Option<Validation>,
+    /// How a portfolio or `--time` search ran (absent for a plain search).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub run: Option<RunInfo>,
+    /// The convergence trajectory, one point per generation (written with `--time` or
+    /// `--plot`; its wall times vary from run to run).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub trajectory: Vec<TrajectoryPoint>,
     /// Where the result came from.
     pub provenance: Provenance,
 }
@@ -342,6 +389,31 @@ impl SearchResult {
                     format!("validation.starts[{i}]"),
                     format!("must be {dim} finite numbers"),
                 ));
+            }
+        }
+        for (i, t) in self.trajectory.iter().enumerate() {
+            if t.evaluations > self.settings.budget {
+                return Err((
+                    format!("trajectory[{i}].evaluations"),
+                    "more than the budget".into(),
+                ));
+            }
+            if !(t.seconds.is_finite() && t.seconds >= 0.0) {
+                return Err((
+                    format!("trajectory[{i}].seconds"),
+                    "must be a finite number of seconds, at least 0".into(),
+                ));
+            }
+            if let Some(b) = t.best {
+                fitness(&format!("trajectory[{i}].best"), b)?;
+            }
+        }
+        if let Some(r) = &self.run {
+            if r.strategy != self.settings.strategy {
+                return bad("run.strategy", "not the settings' strategy");
+            }
+            if r.evaluations != self.evaluations.len() {
+                return bad("run.evaluations", "not the number of evaluations");
             }
         }
         if self.scenario.is_empty() {

@@ -39,7 +39,10 @@
 //! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
 //! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
 //! checksum of the optimizer's state after it ([`Cmaes::state_digest`]; for random
-//! search, FNV-1a of the generator's words). A record is appended (then
+//! search, FNV-1a of the generator's words; for a portfolio, `settings.strategy` other
+//! than `single`, FNV-1a of the portfolio's JSON, [`Portfolio::state_digest`]), and, in
+//! a timed search (`--time`, `--plot`), `"seconds"`: the wall time since the search
+//! started, which a resumed search carries on from. A record is appended (then
 //! `fsync`ed) after each generation, so the cost of a checkpoint is one line, whatever
 //! the history's length.
 //!
@@ -70,10 +73,19 @@
 //! The command line holds an [`OutputLock`] on `<out>.lock` while a search runs, so two
 //! searches never write the same checkpoint.
 //!
+//! **A time limit** ([`Search::set_time_limit`], `--time`) only decides when to stop, at
+//! a generation boundary: the candidates never depend on the clock, so the result of a
+//! search stopped after E evaluations is the result of `--budget E` (with the same
+//! strategy), bit for bit, but for the clock's fields (`run.stopped_by`,
+//! `run.time_limit_seconds`, `trajectory`). The limit counts the current invocation's
+//! time only (a resumed search gets its `--time` afresh) and never stops a search before
+//! the paper's 85 evaluations.
+//!
 //! For the crash tests, [`KILL_AT_VAR`] makes the process kill itself with SIGKILL at a
 //! chosen [`kill_point`], so that a kill lands deterministically in every phase.
 
 use crate::cmaes::{self, Cmaes};
+use crate::portfolio::{Portfolio, Strategy};
 use crate::result::{self, Baseline, Best, Evaluation, Provenance, SearchResult};
 use host_sim::rng::Rng;
 use host_sim::scenario::Scenario;
@@ -133,6 +145,11 @@ pub struct Settings {
     pub sigma0: f64,
     /// IPOP restarts (population doubling) for CMA-ES.
     pub ipop: bool,
+    /// How the evaluations are spent ([`Strategy`]): one run of `method` (`single`, the
+    /// paper's; absent from files written before strategies) or a portfolio that starts
+    /// with the paper's CMA-ES ([`crate::portfolio`]).
+    #[serde(default, skip_serializing_if = "Strategy::is_single")]
+    pub strategy: Strategy,
 }
 
 impl Settings {
@@ -150,6 +167,7 @@ impl Settings {
             math: MathChoice::Libm,
             sigma0: 0.05,
             ipop: false,
+            strategy: Strategy::Single,
         }
     }
 
@@ -189,6 +207,12 @@ impl Settings {
             return Err(Error::Settings(
                 "sigma0 must be above 0 and at most 10".into(),
             ));
+        }
+        if !self.strategy.is_single() && self.method != Method::Cmaes {
+            return Err(Error::Settings(format!(
+                "--strategy {} starts with the paper's CMA-ES: it needs --method cmaes",
+                self.strategy.name()
+            )));
         }
         Ok(())
     }
@@ -454,6 +478,7 @@ pub fn normalize(w: &[f64]) -> Vec<f64> {
 enum Optimizer {
     Cmaes { es: Box<Cmaes> },
     Random { words: [u64; 4], spare: Option<u64> },
+    Portfolio { p: Box<Portfolio> },
 }
 
 /// An old-format checkpoint (format v1, one JSON document): the result so far and the
@@ -513,6 +538,10 @@ struct Record {
     generation: usize,
     evaluations: Vec<RecordEvaluation>,
     optimizer_fnv1a64: String,
+    /// The wall-clock seconds since the search started, after this generation (written
+    /// only by a timed search: `--time` or `--plot`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    seconds: Option<f64>,
 }
 
 /// One evaluation in a record: as in a result file, but a non-finite fitness (a
@@ -1038,6 +1067,18 @@ pub struct Search {
     journal: Option<Writer>,
     origin: Option<Origin>,
     warnings: Vec<String>,
+    /// The wall-clock seconds since the search started after each generation so far
+    /// (`None` where they were not recorded).
+    seconds: Vec<Option<f64>>,
+    /// Whether to record the wall time of each generation (the trajectory).
+    timed: bool,
+    /// `--time`: this invocation's limit in seconds, and its deadline once running.
+    time_limit: Option<f64>,
+    deadline: Option<std::time::Instant>,
+    /// This invocation's clock and the seconds recorded before it (a resumed search).
+    clock: Option<std::time::Instant>,
+    seconds_before: f64,
+    stopped_by_time: bool,
 }
 
 /// What a journal's header and an old checkpoint both pin, for [`Search::check_pins`].
@@ -1098,6 +1139,19 @@ impl Search {
             )));
         }
         let optimizer = match settings.method {
+            Method::Cmaes if !settings.strategy.is_single() => Optimizer::Portfolio {
+                p: Box::new(
+                    Portfolio::new(
+                        settings.strategy,
+                        &true_w,
+                        baseline,
+                        settings.sigma0,
+                        settings.ipop,
+                        settings.seed,
+                    )
+                    .map_err(Error::Cmaes)?,
+                ),
+            },
             Method::Cmaes => {
                 let mut s = cmaes::Settings::new(settings.sigma0);
                 s.ipop = settings.ipop;
@@ -1124,6 +1178,8 @@ impl Search {
             best: None,
             evaluations: Vec::new(),
             validation: None,
+            run: None,
+            trajectory: Vec::new(),
             provenance: Provenance::now(settings.seed),
             settings,
         };
@@ -1138,6 +1194,13 @@ impl Search {
             journal: None,
             origin: None,
             warnings: Vec::new(),
+            seconds: Vec::new(),
+            timed: false,
+            time_limit: None,
+            deadline: None,
+            clock: None,
+            seconds_before: 0.0,
+            stopped_by_time: false,
         })
     }
 
@@ -1451,6 +1514,15 @@ impl Search {
         self.absorb_recorded(raw, take, &record.evaluations, &|i| {
             format!("evaluations[{i}]")
         })?;
+        if let Some(t) = record.seconds {
+            if !(t.is_finite() && t >= 0.0) {
+                return Err(field("seconds", format!("{t} is not a number of seconds")));
+            }
+            self.seconds_before = t;
+        }
+        if let Some(last) = self.seconds.last_mut() {
+            *last = record.seconds;
+        }
         let digest = format!("{:016x}", self.digests.last().copied().unwrap_or_default());
         if record.optimizer_fnv1a64 != digest {
             return Err(field(
@@ -1517,6 +1589,7 @@ impl Search {
         match &self.optimizer {
             Optimizer::Cmaes { es } => es.popsize(),
             Optimizer::Random { .. } => cmaes::default_popsize(self.problem.num_features()),
+            Optimizer::Portfolio { p } => p.popsize(),
         }
     }
 
@@ -1527,6 +1600,7 @@ impl Search {
         let n = self.problem.num_features();
         let raw: Vec<Vec<f64>> = match &mut self.optimizer {
             Optimizer::Cmaes { es } => es.ask(),
+            Optimizer::Portfolio { p } => p.ask(),
             Optimizer::Random { words, spare } => {
                 let lambda = cmaes::default_popsize(n);
                 let mut rng = Rng::from_parts(*words, *spare);
@@ -1547,10 +1621,14 @@ impl Search {
         normalized: Vec<Vec<f64>>,
         fitness: Vec<f64>,
     ) -> Result<(), Error> {
-        if let Optimizer::Cmaes { es } = &mut self.optimizer {
-            // A partial last generation ends the search: nothing to tell.
-            if normalized.len() == raw.len() {
-                es.tell(raw, &fitness).map_err(Error::Cmaes)?;
+        // A partial last generation ends the search: nothing to tell.
+        if normalized.len() == raw.len() {
+            match &mut self.optimizer {
+                Optimizer::Cmaes { es } => es.tell(raw, &fitness).map_err(Error::Cmaes)?,
+                Optimizer::Portfolio { p } => {
+                    p.tell(raw, &normalized, &fitness).map_err(Error::Cmaes)?;
+                }
+                Optimizer::Random { .. } => {}
             }
         }
         for (w, f) in normalized.into_iter().zip(fitness) {
@@ -1570,8 +1648,14 @@ impl Search {
             }
         }
         self.ends.push(self.result.evaluations.len());
+        let now = match (self.timed, self.clock) {
+            (true, Some(c)) => Some(self.seconds_before + c.elapsed().as_secs_f64()),
+            _ => None,
+        };
+        self.seconds.push(now);
         let digest = match &self.optimizer {
             Optimizer::Cmaes { es } => es.state_digest(),
+            Optimizer::Portfolio { p } => p.state_digest(),
             Optimizer::Random { words, spare } => {
                 let mut bytes = Vec::with_capacity(41);
                 words.iter().for_each(|w| bytes.extend(w.to_le_bytes()));
@@ -1631,6 +1715,7 @@ impl Search {
                 })
                 .collect(),
             optimizer_fnv1a64: format!("{:016x}", self.digests[k]),
+            seconds: self.seconds.get(k).copied().flatten(),
         };
         let json = serde_json::to_string(&record)
             .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;
@@ -1714,7 +1799,98 @@ impl Search {
         progress: &mut dyn Progress,
     ) -> Result<SearchResult, Error> {
         self.run_generations(checkpoint, progress, usize::MAX)?;
-        Ok(self.result)
+        Ok(self.into_result())
+    }
+
+    /// Records the wall time of every generation from now on (the result's
+    /// `trajectory`, and `seconds` in the journal's records).
+    pub fn record_trajectory(&mut self) {
+        self.timed = true;
+    }
+
+    /// `--time`: stop at the first generation boundary after `seconds` of this
+    /// invocation's wall time (counted from the first [`Search::run_generations`]), but
+    /// never before the paper's phase ([`crate::portfolio::PAPER_EVALUATIONS`], or the
+    /// budget if smaller) is done. Also records the trajectory.
+    pub fn set_time_limit(&mut self, seconds: f64) -> Result<(), Error> {
+        if !(seconds.is_finite() && seconds > 0.0 && seconds <= 1e7) {
+            return Err(Error::Settings(
+                "--time must be a number of seconds above 0 and at most 1e7".into(),
+            ));
+        }
+        self.time_limit = Some(seconds);
+        self.timed = true;
+        Ok(())
+    }
+
+    /// Whether the time limit has passed (and the paper phase is done).
+    fn out_of_time(&self) -> bool {
+        let paper = crate::portfolio::PAPER_EVALUATIONS.min(self.result.settings.budget);
+        self.deadline
+            .is_some_and(|d| std::time::Instant::now() >= d)
+            && self.result.evaluations.len() >= paper
+    }
+
+    /// The result with its run record (a portfolio or a time limit) and trajectory (a
+    /// timed search).
+    pub fn into_result(mut self) -> SearchResult {
+        let mut phases = match &self.optimizer {
+            Optimizer::Portfolio { p } => p.phases().to_vec(),
+            _ => Vec::new(),
+        };
+        let r = &mut self.result;
+        // Each phase's evaluations and best from the result (a last generation cut short
+        // by the budget was evaluated but never told to the portfolio).
+        let total = r.evaluations.len();
+        let ends: Vec<usize> = phases
+            .iter()
+            .skip(1)
+            .map(|p| p.start)
+            .chain([total])
+            .collect();
+        for (p, end) in phases.iter_mut().zip(ends) {
+            let span = &r.evaluations[p.start.min(end)..end];
+            p.evaluations = span.len();
+            p.best = span
+                .iter()
+                .map(|e| e.fitness)
+                .filter(|f| f.is_finite())
+                .min_by(f64::total_cmp);
+        }
+        if !r.settings.strategy.is_single() || self.time_limit.is_some() {
+            r.run = Some(result::RunInfo {
+                strategy: r.settings.strategy,
+                time_limit_seconds: self.time_limit,
+                stopped_by: if self.stopped_by_time && r.evaluations.len() < r.settings.budget {
+                    "time".into()
+                } else {
+                    "budget".into()
+                },
+                evaluations: r.evaluations.len(),
+                phases,
+            });
+        }
+        if self.timed {
+            let mut best: Option<f64> = None;
+            let mut done = 0;
+            r.trajectory.clear();
+            for (end, t) in self.ends.iter().zip(&self.seconds) {
+                for e in &r.evaluations[done..*end] {
+                    if e.fitness.is_finite() && best.is_none_or(|b| e.fitness < b) {
+                        best = Some(e.fitness);
+                    }
+                }
+                done = *end;
+                if let Some(seconds) = t {
+                    r.trajectory.push(result::TrajectoryPoint {
+                        evaluations: *end,
+                        seconds: *seconds,
+                        best,
+                    });
+                }
+            }
+        }
+        self.result
     }
 
     /// Runs at most `max` generations (fewer if the budget is spent first), appending
@@ -1730,9 +1906,20 @@ impl Search {
             self.open_journal(path)?;
         }
         let budget = self.result.settings.budget;
+        if self.clock.is_none() {
+            let now = std::time::Instant::now();
+            self.clock = Some(now);
+            self.deadline = self
+                .time_limit
+                .map(|t| now + std::time::Duration::from_secs_f64(t));
+        }
         progress.update(self.result.evaluations.len(), budget, self.best_fitness());
         let mut ran = 0;
         while !self.done() && ran < max {
+            if self.out_of_time() {
+                self.stopped_by_time = true;
+                break;
+            }
             let (done, popsize) = (self.result.evaluations.len(), self.popsize());
             let take = popsize.min(budget - done);
             kill_point(&|| {
