@@ -347,6 +347,24 @@ fn random_search_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted
     assert_every_phase(&phases, 9, false);
 }
 
+/// The bipop portfolio (issue 12, item 3): 10 generations of the paper phase (the last
+/// of 4 ends it), then the large regime's 3 generations of 9 and a partial one of 8.
+#[test]
+fn a_portfolio_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted_result() {
+    let args = [
+        "--scenario",
+        "finite-horizon",
+        "--strategy",
+        "bipop",
+        "--budget",
+        "120",
+        "--validate",
+        "2",
+    ];
+    let phases = kill_at_every_point("points-bipop-120", &args);
+    assert_every_phase(&phases, 14, true);
+}
+
 #[test]
 fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
     let d = dir("keep");

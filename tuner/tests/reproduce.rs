@@ -71,6 +71,7 @@ fn a_tiny_reproduction_writes_every_section() {
         test_starts: 2,
         bootstrap: 100,
         budget: 9,
+        time_budget_evaluations: 100,
     };
     let report = run_all(plan, true).expect("runs");
     assert_eq!(report.reductions.len(), 3);
@@ -88,6 +89,7 @@ fn a_tiny_reproduction_writes_every_section() {
         "## Generalization",
         "## Terminal cost",
         "## Tuned with one math choice",
+        "## Time budget",
     ] {
         assert!(md.contains(heading), "{heading}");
     }
@@ -100,5 +102,29 @@ fn a_tiny_reproduction_writes_every_section() {
     assert!(std::fs::read_to_string(dir.join("generalization.svg"))
         .expect("svg")
         .contains("<svg"));
+    // The time-budget study: the portfolio starts with the paper's search, so it is
+    // never worse on training; one convergence plot per scenario.
+    assert_eq!(report.time_budget.len(), 3);
+    for st in &report.time_budget {
+        let [paper, portfolio, random] = &st.methods[..] else {
+            panic!("three methods")
+        };
+        for ((p, q), r) in paper.iter().zip(portfolio).zip(random) {
+            assert_eq!(p.result.evaluations.len(), 85);
+            assert_eq!(q.result.evaluations.len(), 100);
+            assert_eq!(r.result.evaluations.len(), 85);
+            assert_eq!(q.result.evaluations[..85], p.result.evaluations[..]);
+            let best = |t: &tuner::time_study::Trial| t.result.best.as_ref().expect("best").fitness;
+            assert!(best(q) <= best(p));
+            assert!(!q.result.trajectory.is_empty() && q.result.validation.is_some());
+        }
+        let svg = dir.join(format!("convergence-{}.svg", st.scenario));
+        assert!(files.contains(&svg), "{files:?}");
+        assert!(std::fs::read_to_string(&svg).expect("svg").contains("<svg"));
+    }
+    assert!(
+        md.contains("| finite-horizon | bipop portfolio | 100 |"),
+        "{md}"
+    );
     let _ = std::fs::remove_dir_all(&dir);
 }
