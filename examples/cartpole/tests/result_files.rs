@@ -254,3 +254,62 @@ fn host_sim_run_needs_a_scenario_unless_the_weights_are_a_result_file() {
     assert_eq!(code, 2, "{err}");
     assert!(err.contains("--scenario is required"), "{err}");
 }
+
+/// A result file whose embedded scenario is damaged: each way gets an error naming
+/// `scenario_toml`, from the reader, from bake and from `host-sim run`.
+#[test]
+fn a_damaged_embedded_scenario_is_an_error_naming_the_field() {
+    let d = dir("damaged");
+    let (code, _, err) = tuner(
+        &d,
+        &[
+            "search",
+            "--scenario",
+            "finite-horizon",
+            "--budget",
+            "6",
+            "--validate",
+            "0",
+            "-q",
+            "--out",
+            "r.json",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("r.json")).expect("result"))
+            .expect("json");
+    let toml = good["scenario_toml"].as_str().expect("embedded").to_owned();
+    let cases: Vec<(serde_json::Value, &str)> = vec![
+        (serde_json::json!(42), "scenario_toml"),
+        (serde_json::json!(""), "field `scenario_toml`: empty"),
+        (
+            serde_json::json!("lanes = \"three\""),
+            "field `scenario_toml` (the embedded scenario)",
+        ),
+        (
+            serde_json::json!(toml.replacen("name = \"finite-horizon\"", "name = \"other\"", 1)),
+            "the embedded scenario is \"other\"",
+        ),
+    ];
+    for (i, (value, needle)) in cases.into_iter().enumerate() {
+        let mut v = good.clone();
+        v["scenario_toml"] = value;
+        let path = d.join(format!("bad-{i}.json"));
+        std::fs::write(&path, serde_json::to_string_pretty(&v).expect("json")).expect("write");
+        let e = tuner::bake::load_with_registry(&cartpole::registry(), &[path.clone()])
+            .expect_err(needle);
+        assert!(e.contains(needle), "{needle:?} in {e}");
+        let (code, _, err) = sim(&d, &["run", "--weights", s(&path)]);
+        assert_eq!(code, 1, "{needle}: {err}");
+        assert!(err.contains("scenario_toml"), "{needle}: {err}");
+    }
+    // The embedded scenario's features must be the result's.
+    let mut v = good.clone();
+    v["feature_names"][6] = serde_json::json!("walls");
+    let path = d.join("bad-features.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&v).expect("json")).expect("write");
+    let e = tuner::bake::load_with_registry(&cartpole::registry(), &[path]).expect_err("features");
+    assert!(e.contains("do not match scenario finite-horizon's"), "{e}");
+    let _ = std::fs::remove_dir_all(&d);
+}
