@@ -297,7 +297,7 @@ fn a_damaged_embedded_scenario_is_an_error_naming_the_field() {
         v["scenario_toml"] = value;
         let path = d.join(format!("bad-{i}.json"));
         std::fs::write(&path, serde_json::to_string_pretty(&v).expect("json")).expect("write");
-        let e = tuner::bake::load_with_registry(&cartpole::registry(), &[path.clone()])
+        let e = tuner::bake::load_with_registry(&cartpole::registry(), std::slice::from_ref(&path))
             .expect_err(needle);
         assert!(e.contains(needle), "{needle:?} in {e}");
         let (code, _, err) = sim(&d, &["run", "--weights", s(&path)]);
