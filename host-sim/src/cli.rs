@@ -712,6 +712,7 @@ fn run_command(
         let mut panels = vec![crate::plot::Panel {
             title: plan.weights_name.clone(),
             rollout: &rollout,
+            wind: wind.as_deref(),
         }];
         if let Some(b) = &baseline {
             panels.insert(
@@ -719,6 +720,7 @@ fn run_command(
                 crate::plot::Panel {
                     title: "true cost".into(),
                     rollout: b,
+                    wind: wind.as_deref(),
                 },
             );
         }

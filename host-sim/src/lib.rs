@@ -6,6 +6,7 @@
 //! crate alone ([`rng`]); firmware traces of a rollout ([`trace`]).
 #![forbid(unsafe_code)]
 
+pub mod chart;
 pub mod cli;
 pub mod plot;
 pub mod report;

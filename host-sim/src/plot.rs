@@ -6,10 +6,15 @@
 //! (`.png`; its text is rasterized from a TrueType font found on the system, see
 //! [`FONT_PATHS`] and [`FONT_ENV`]). The same input gives the same bytes.
 //!
-//! One figure holds one or more [`Panel`]s side by side (for example MPC on the true
-//! cost and on a surrogate), all drawn to the same scale. A panel has one road picture
-//! per outcome of the rollout (scenario 3 has two: the human is hypothesis `A` or `B`)
-//! and one heatmap of the panel's cost over the road, with a colour bar.
+//! One figure holds one or more [`Panel`]s one under the other (for example MPC on the
+//! true cost and on a surrogate), all drawn to the same scale. A panel is a row: one
+//! road picture per outcome of the rollout (scenario 3 has two: the human is hypothesis
+//! `A` or `B`), one heatmap of the panel's cost over the road at the step of the
+//! closest approach to another car, with a colour bar, and charts over time of the
+//! robot's speed, its controls (acceleration, steering), the wind when it blew, and
+//! the true stage cost. Steps in collision (collision bump above [`COLLIDES`]) are
+//! marked in red on the maps and on the time axis; a blowing wind is an arrow on the
+//! maps, labelled with its strength.
 
 use crate::scenario::{Scenario, REMOVED};
 use crate::world::{Outcome, Rollout, Step};
@@ -34,6 +39,9 @@ pub struct Panel<'a> {
     pub title: String,
     /// The rollout, recorded (`Run::record`), of the figure's scenario.
     pub rollout: &'a Rollout,
+    /// The lateral wind speed at each step when the wind blew (`Run::wind`): drawn as
+    /// an arrow with its strength on the maps and as a chart over time.
+    pub wind: Option<&'a [f32]>,
 }
 
 /// Why a figure could not be drawn.
@@ -253,24 +261,49 @@ const ROAD_EDGE: RGBColor = RGBColor(70, 70, 70);
 const TEXT: RGBColor = RGBColor(25, 25, 25);
 const SUBTLE: RGBColor = RGBColor(90, 90, 90);
 
-// Layout, in natural pixels (scaled by `Pen::k`).
-const MARGIN: f64 = 18.0;
-const HEADER_H: f64 = 50.0;
-const PANEL_TITLE_H: f64 = 48.0;
-const SUB_TITLE_H: f64 = 40.0;
-const AXIS_LEFT: f64 = 50.0;
-const AXIS_BOTTOM: f64 = 40.0;
-const GAP_SUB: f64 = 16.0;
+/// Steps in collision: the collision bump above this (as `report::describe` words it,
+/// "collides"); marked in red on the maps and on the time axis.
+pub const COLLIDES: f32 = 0.5;
+
+/// Collision markers and bands.
+const COLLISION: RGBColor = RGBColor(200, 0, 0);
+/// The wind arrow.
+const WIND: RGBColor = RGBColor(20, 90, 200);
+/// The lines of the charts over time, one per outcome.
+const OUTCOME_LINES: [RGBColor; 2] = [RGBColor(232, 120, 20), RGBColor(31, 119, 180)];
+
+// Layout, in natural pixels (scaled by `Pen::k`). Text sizes are plotters' (the em is
+// `size / 1.24`, see `chart::em_px`): at least `chart::MIN_TEXT_PX` at the natural size.
+const MARGIN: f64 = 20.0;
+const HEADER_H: f64 = 76.0;
+const PANEL_TITLE_H: f64 = 62.0;
+const SUB_TITLE_H: f64 = 54.0;
+const AXIS_LEFT: f64 = 72.0;
+const AXIS_BOTTOM: f64 = 62.0;
+const GAP_SUB: f64 = 18.0;
 const BAR_GAP: f64 = 10.0;
 const BAR_W: f64 = 16.0;
-const BAR_LABELS: f64 = 56.0;
-const PANEL_GAP: f64 = 34.0;
-const PLOT_H: f64 = 640.0;
-const MIN_PLOT_W: f64 = 250.0;
-const LINE_H: f64 = 19.0;
+const BAR_LABELS: f64 = 80.0;
+/// Between the rows of two panels.
+const PANEL_GAP: f64 = 30.0;
+const PLOT_H: f64 = 600.0;
+const MIN_PLOT_W: f64 = 190.0;
+const LINE_H: f64 = 26.0;
 const CELL: f64 = 5.0;
 const LEVELS: usize = 40;
 const MARKER_R: f64 = 4.5;
+/// The charts over time: space before their y labels, the labels, their width.
+const SERIES_GAP: f64 = 12.0;
+const SERIES_LEFT: f64 = 72.0;
+const SERIES_W: f64 = 400.0;
+const SERIES_RIGHT: f64 = 10.0;
+/// Above each chart over time, for its title.
+const STRIP_TITLE: f64 = 26.0;
+const STRIP_GAP: f64 = 10.0;
+/// Text sizes.
+const TICK: f64 = 16.0;
+const NOTE: f64 = 16.0;
+const LABEL: f64 = 18.0;
 
 /// One other car (or hypothesis) as the steps list it.
 #[derive(Clone, Debug)]
@@ -424,19 +457,6 @@ fn num(v: f64) -> String {
     }
 }
 
-/// A tick label: `v` with `decimals` decimals, `0` without a sign.
-fn tick(v: f64, decimals: usize) -> String {
-    let s = format!("{v:.decimals$}");
-    if s.trim_start_matches('-')
-        .chars()
-        .all(|c| c == '0' || c == '.')
-    {
-        "0".into()
-    } else {
-        s
-    }
-}
-
 /// The states of agent `j` in `outcome` that are on the map: `(t, state, before the
 /// reveal)`.
 fn agent_track(outcome: &Outcome, j: usize, agent: &Agent) -> Vec<(usize, [f32; 4], bool)> {
@@ -449,21 +469,91 @@ fn agent_track(outcome: &Outcome, j: usize, agent: &Agent) -> Vec<(usize, [f32; 
         .collect()
 }
 
-/// A heatmap: cost values on a grid, row 0 at the top (largest `py`).
+/// A heatmap: cost values on a grid, row 0 at the top (largest `py`), at one step of
+/// one outcome (the closest approach, [`closest_approach`]).
 struct Heat {
     nx: usize,
     ny: usize,
     values: Vec<f64>,
     scale: Scale,
+    /// The outcome and the step (index into its steps) the heatmap shows.
+    outcome: usize,
+    t: usize,
+    /// The robot's speed there (the heatmap's robot drives at it, heading `pi/2`).
     v: f32,
-    others: Vec<[f32; 2]>,
+    /// The other cars present at that step (`true`: a hypothesis before the reveal).
+    others: Vec<([f32; 2], bool)>,
+}
+
+/// The outcome and step of a rollout at which the robot is closest to another car, in
+/// the collision bump's scaled distance `(dx / collision_dx)^2 + (dy / collision_dy)^2`
+/// (the first on a tie; `(0, 0)` without other cars).
+fn closest_approach(sc: &Scenario, r: &Rollout) -> (usize, usize) {
+    let (dx, dy) = (sc.model.collision_dx, sc.model.collision_dy);
+    let mut best = (f64::INFINITY, 0, 0);
+    for (k, o) in r.outcomes.iter().enumerate() {
+        for (i, s) in o.steps.iter().enumerate() {
+            for c in s.others.iter().filter(|c| **c != REMOVED) {
+                let ex = f64::from(s.robot[0] - c[0]) / dx;
+                let ey = f64::from(s.robot[1] - c[1]) / dy;
+                let d = ex * ex + ey * ey;
+                if d < best.0 {
+                    best = (d, k, i);
+                }
+            }
+        }
+    }
+    (best.1, best.2)
+}
+
+/// The steps of `outcome` in collision (its collision feature above [`COLLIDES`]).
+fn collisions(sc: &Scenario, outcome: &Outcome) -> Vec<usize> {
+    outcome
+        .steps
+        .iter()
+        .filter(|s| s.features.get(sc.lanes + 2).is_some_and(|b| *b > COLLIDES))
+        .map(|s| s.t)
+        .collect()
 }
 
 /// A panel, checked, with its heatmap computed.
 struct PanelData<'a> {
     title: String,
     rollout: &'a Rollout,
+    wind: Option<&'a [f32]>,
     heat: Heat,
+}
+
+/// What one chart over time shows.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Quantity {
+    Speed,
+    Acceleration,
+    Steering,
+    Wind,
+    StageCost,
+}
+
+impl Quantity {
+    /// Its value at `step` (`wind`: the rollout's wind, if it blew).
+    fn at(self, step: &Step, wind: Option<&[f32]>) -> Option<f64> {
+        let v = match self {
+            Quantity::Speed => step.robot[2],
+            Quantity::Acceleration => step.control[0],
+            Quantity::Steering => step.control[1],
+            Quantity::Wind => *wind?.get(step.t)?,
+            Quantity::StageCost => step.cost,
+        };
+        Some(f64::from(v)).filter(|v| v.is_finite())
+    }
+}
+
+/// One chart over time: what, its title, and its value range (shared by all panels).
+#[derive(Clone, Debug)]
+struct Strip {
+    quantity: Quantity,
+    title: String,
+    range: (f64, f64),
 }
 
 /// A rectangle of the picture that maps road coordinates to natural pixels.
@@ -548,6 +638,22 @@ impl<DB: DrawingBackend> Pen<'_, DB> {
         (w * self.k).round().max(1.0) as u32
     }
 
+    /// A filled rectangle at `alpha` opacity.
+    fn band(
+        &self,
+        a: (f64, f64),
+        b: (f64, f64),
+        colour: RGBColor,
+        alpha: f64,
+    ) -> Result<(), PlotError> {
+        self.area
+            .draw(&Rectangle::new(
+                [self.pt(a), self.pt(b)],
+                colour.mix(alpha).filled(),
+            ))
+            .map_err(draw_err)
+    }
+
     fn rect(&self, a: (f64, f64), b: (f64, f64), colour: RGBColor) -> Result<(), PlotError> {
         self.area
             .draw(&Rectangle::new([self.pt(a), self.pt(b)], colour.filled()))
@@ -610,7 +716,9 @@ impl<DB: DrawingBackend> Pen<'_, DB> {
         } else {
             FontStyle::Normal
         };
-        let mut font = FontDesc::new(FontFamily::Name(FAMILY), t.size * self.k, style);
+        // An even number of pixels: see `chart` on why PNG glyphs need it.
+        let size = crate::chart::font_px(t.size * self.k);
+        let mut font = FontDesc::new(FontFamily::Name(FAMILY), size, style);
         if t.rotate {
             font = font.transform(FontTransform::Rotate270);
         }
@@ -625,7 +733,7 @@ impl<DB: DrawingBackend> Pen<'_, DB> {
 
 /// Splits `text` into lines of at most about `width` natural pixels at font `size`.
 fn wrap(text: &str, size: f64, width: f64) -> Vec<String> {
-    let per_line = ((width / (0.55 * size)) as usize).max(10);
+    let per_line = ((width / (0.5 * size)) as usize).max(10);
     let mut lines = Vec::new();
     let mut line = String::new();
     for word in text.split_whitespace() {
@@ -652,9 +760,54 @@ struct Figure<'a> {
     yr: (f64, f64),
     plot_w: f64,
     stretch: f64,
+    /// The charts over time, in order from the top.
+    strips: Vec<Strip>,
+    /// The last step of the longest outcome.
+    t_max: usize,
+    /// Whether the wind blew in any panel (the maps then have room for its arrow).
+    wind: bool,
     width: f64,
+    legend: Vec<Vec<LegendItem>>,
     caption: Vec<String>,
     height: f64,
+}
+
+/// One entry of the footer's legend.
+#[derive(Clone, Debug)]
+enum LegendItem {
+    /// The robot's markers.
+    Robot(String),
+    /// Another car's markers.
+    Car(String),
+    /// A hypothesis before the reveal.
+    Hypothesis(String),
+    /// A collision marker.
+    Collision(String),
+    /// A line of the charts over time, in this colour.
+    Line(RGBColor, String),
+}
+
+impl LegendItem {
+    fn text(&self) -> &str {
+        match self {
+            LegendItem::Robot(s)
+            | LegendItem::Car(s)
+            | LegendItem::Hypothesis(s)
+            | LegendItem::Collision(s)
+            | LegendItem::Line(_, s) => s,
+        }
+    }
+
+    /// Its width in natural pixels, generously estimated (SVG text is measured by the
+    /// viewer's font, which may be wider than ours).
+    fn width(&self) -> f64 {
+        32.0 + text_width(self.text(), LABEL) + 28.0
+    }
+}
+
+/// A generous estimate of the width of `text` at `size` (natural pixels).
+fn text_width(text: &str, size: f64) -> f64 {
+    0.5 * crate::chart::font_px(size) * text.chars().count() as f64
 }
 
 impl<'a> Figure<'a> {
@@ -714,7 +867,9 @@ impl<'a> Figure<'a> {
             }
         }
         let xr = (-half, half);
-        let yr = (y0 - 0.15, y1 + 0.15);
+        let wind = panels.iter().any(|p| p.wind.is_some());
+        // With wind, a free band at the top of the maps for its arrow.
+        let yr = (y0 - 0.15, y1 + if wind { 0.4 } else { 0.15 });
         let sy = PLOT_H / (yr.1 - yr.0);
         let mut stretch = MIN_X_STRETCH;
         while 2.0 * half * sy * stretch < MIN_PLOT_W {
@@ -728,9 +883,66 @@ impl<'a> Figure<'a> {
             data.push(PanelData {
                 title: p.title.clone(),
                 rollout: p.rollout,
+                wind: p.wind,
                 heat,
             });
         }
+        let m = &scenario.model;
+        let mut quantities = vec![
+            (Quantity::Speed, "speed v".to_owned()),
+            (
+                Quantity::Acceleration,
+                format!("acceleration (control, limit \u{b1}{})", num(m.acc_max)),
+            ),
+            (
+                Quantity::Steering,
+                format!("steering (control, limit \u{b1}{})", num(m.steer_max)),
+            ),
+        ];
+        if wind {
+            quantities.push((Quantity::Wind, "wind (lateral speed)".to_owned()));
+        }
+        quantities.push((Quantity::StageCost, "true stage cost".to_owned()));
+        let strips = quantities
+            .into_iter()
+            .map(|(quantity, title)| {
+                let values = panels.iter().flat_map(|p| {
+                    p.rollout
+                        .outcomes
+                        .iter()
+                        .flat_map(|o| o.steps.iter().filter_map(|s| quantity.at(s, p.wind)))
+                });
+                let floor = if quantity == Quantity::StageCost {
+                    0.0
+                } else {
+                    f64::INFINITY
+                };
+                let (lo, hi) =
+                    values.fold((floor, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+                let (lo, hi) = if lo.is_finite() && hi.is_finite() {
+                    (lo, hi)
+                } else {
+                    (0.0, 1.0)
+                };
+                let (lo, hi) = if hi - lo < 1e-9 {
+                    (lo - 0.5, hi + 0.5)
+                } else {
+                    (lo, hi)
+                };
+                let pad = 0.08 * (hi - lo);
+                Strip {
+                    quantity,
+                    title,
+                    range: (lo - pad, hi + pad),
+                }
+            })
+            .collect();
+        let t_max = panels
+            .iter()
+            .flat_map(|p| &p.rollout.outcomes)
+            .filter_map(|o| o.steps.last().map(|s| s.t))
+            .max()
+            .unwrap_or(0);
         let mut fig = Figure {
             scenario,
             agents,
@@ -739,22 +951,24 @@ impl<'a> Figure<'a> {
             yr,
             plot_w,
             stretch,
+            strips,
+            t_max,
+            wind,
             width: 0.0,
+            legend: Vec::new(),
             caption: Vec::new(),
             height: 0.0,
         };
-        let panel_widths: f64 = fig.panels.iter().map(|p| fig.panel_width(p)).sum();
-        fig.width = 2.0 * MARGIN + panel_widths + PANEL_GAP * (fig.panels.len() - 1) as f64;
-        fig.caption = wrap(&fig.caption_text(), 13.0, fig.width - 2.0 * MARGIN);
-        fig.height = MARGIN
-            + HEADER_H
-            + PANEL_TITLE_H
-            + SUB_TITLE_H
-            + PLOT_H
-            + AXIS_BOTTOM
-            + 12.0
-            + LINE_H * (1 + fig.caption.len()) as f64
-            + MARGIN;
+        let row_width = fig
+            .panels
+            .iter()
+            .map(|p| fig.panel_width(p))
+            .fold(0.0, f64::max);
+        fig.width = 2.0 * MARGIN + row_width;
+        fig.legend = fig.legend_lines(fig.width - 2.0 * MARGIN);
+        fig.caption = wrap(&fig.caption_text(), LABEL, fig.width - 2.0 * MARGIN);
+        fig.height =
+            fig.footer_top() + LINE_H * (fig.legend.len() + fig.caption.len()) as f64 + MARGIN;
         Ok(fig)
     }
 
@@ -774,21 +988,28 @@ impl<'a> Figure<'a> {
             .map(|j| yr.1 - (j as f64 + 0.5) / ny as f64 * (yr.1 - yr.0))
             .collect();
         let agents = agents(sc);
-        let first = &p.rollout.outcomes[0].steps[0];
+        let (outcome, t) = closest_approach(sc, p.rollout);
+        let step = &p.rollout.outcomes[outcome].steps[t];
         let mut others = Vec::new();
         let mut shown = Vec::new();
-        for (c, a) in first.others.iter().zip(&agents) {
+        for (c, a) in step.others.iter().zip(&agents) {
             if *c == REMOVED {
                 continue;
             }
+            let hypothesis = a.reveal.is_some_and(|r| step.t < r);
+            let p = if a.reveal.is_some() && !hypothesis {
+                1.0
+            } else {
+                a.probability
+            };
             others.push(AgentPosition {
                 px: c[0],
                 py: c[1],
-                p: a.probability as f32,
+                p: p as f32,
             });
-            shown.push([c[0], c[1]]);
+            shown.push(([c[0], c[1]], hypothesis));
         }
-        let v = p.rollout.start[2];
+        let v = step.robot[2];
         let w = &p.rollout.weights;
         let values = match sc.lanes {
             2 => cost_field::<2>(sc, w, v, &others, &xs, &ys),
@@ -806,12 +1027,19 @@ impl<'a> Figure<'a> {
             ny,
             values,
             scale,
+            outcome,
+            t,
             v,
             others: shown,
         })
     }
 
     fn panel_width(&self, p: &PanelData<'_>) -> f64 {
+        self.series_left(p) + SERIES_W + SERIES_RIGHT
+    }
+
+    /// The left edge of a panel's charts over time, from the panel's left edge.
+    fn series_left(&self, p: &PanelData<'_>) -> f64 {
         let n = p.rollout.outcomes.len() as f64;
         n * (AXIS_LEFT + self.plot_w + GAP_SUB)
             + AXIS_LEFT
@@ -819,6 +1047,82 @@ impl<'a> Figure<'a> {
             + BAR_GAP
             + BAR_W
             + BAR_LABELS
+            + SERIES_GAP
+            + SERIES_LEFT
+    }
+
+    /// The height of one panel's row.
+    const fn row_height() -> f64 {
+        PANEL_TITLE_H + SUB_TITLE_H + PLOT_H + AXIS_BOTTOM
+    }
+
+    /// The top of panel `i`'s row.
+    fn row_top(i: usize) -> f64 {
+        MARGIN + HEADER_H + i as f64 * (Self::row_height() + PANEL_GAP)
+    }
+
+    /// The top of the footer (legend and caption).
+    fn footer_top(&self) -> f64 {
+        Self::row_top(self.panels.len()) - PANEL_GAP + 8.0
+    }
+
+    /// Whether any outcome of any panel has a step in collision.
+    fn collides(&self) -> bool {
+        self.panels.iter().any(|p| {
+            p.rollout
+                .outcomes
+                .iter()
+                .any(|o| !collisions(self.scenario, o).is_empty())
+        })
+    }
+
+    /// The footer's legend, wrapped into lines of at most `width` natural pixels.
+    fn legend_lines(&self, width: f64) -> Vec<Vec<LegendItem>> {
+        let mut items = vec![
+            LegendItem::Robot("robot, one marker per step (light to dark: early to late)".into()),
+            LegendItem::Car(
+                "other car (likewise); boxes: where each car is at the last step".into(),
+            ),
+        ];
+        if let Some(r) = self.hypotheses() {
+            items.push(LegendItem::Hypothesis(format!(
+                "a hypothesis of the other car before the reveal at t = {r}"
+            )));
+        }
+        if self.collides() {
+            items.push(LegendItem::Collision(format!(
+                "collision (bump above {}): ringed on the maps, shaded over time",
+                num(f64::from(COLLIDES))
+            )));
+        }
+        let outcomes = &self.panels[0].rollout.outcomes;
+        if outcomes.len() > 1 {
+            for (k, o) in outcomes.iter().enumerate() {
+                items.push(LegendItem::Line(
+                    OUTCOME_LINES[k % OUTCOME_LINES.len()],
+                    format!("over time: outcome {}", o.name),
+                ));
+            }
+        } else {
+            items.push(LegendItem::Line(
+                OUTCOME_LINES[0],
+                "over time: the robot".into(),
+            ));
+        }
+        let mut lines: Vec<Vec<LegendItem>> = Vec::new();
+        let mut used = 0.0;
+        for item in items {
+            let w = item.width();
+            match lines.last_mut() {
+                Some(line) if used + w <= width => line.push(item),
+                _ => {
+                    lines.push(vec![item]);
+                    used = 0.0;
+                }
+            }
+            used += w;
+        }
+        lines
     }
 
     fn natural_size(&self) -> (u32, u32) {
@@ -844,12 +1148,20 @@ impl<'a> Figure<'a> {
                  until the reveal at the start of step {r}; then only the real one (black)."
             ));
         }
+        if self.wind {
+            s.push_str(
+                " Blue arrow: the wind across the road (its mean over the rollout; it moves \
+                 the robot by wind \u{b7} dt each step, and the planner does not know it).",
+            );
+        }
         s.push_str(
             " Heatmaps: the cost w\u{b7}\u{3c6} the planner minimized, with the panel's weights \
-             (normalized), over the road with the robot at its start speed v and heading \
-             \u{3c0}/2 and the other cars at their t = 0 positions (black dots; orange: the \
-             robot's start, line: its path). The colour scale is logarithmic above the \
-             minimum (see the bars).",
+             (normalized), over the road with the robot at its speed v and heading \
+             \u{3c0}/2 and the other cars where they are at the step of the closest approach \
+             (black dots; orange: the robot there, white dashes: the plan it chose then, \
+             line: its path). The colour scale is logarithmic above the minimum (see the \
+             bars). Right: the robot's speed, controls and true stage cost over time, on \
+             the same scales in every panel.",
         );
         s
     }
@@ -865,16 +1177,17 @@ impl<'a> Figure<'a> {
             oy: (f64::from(h) - self.height * k) / 2.0,
         };
         self.header(&pen)?;
-        let mut x = MARGIN;
         for (i, p) in self.panels.iter().enumerate() {
+            let top = Self::row_top(i);
             if i > 0 {
-                let sep = x - PANEL_GAP / 2.0;
-                let top = MARGIN + HEADER_H;
-                let bottom = top + PANEL_TITLE_H + SUB_TITLE_H + PLOT_H + AXIS_BOTTOM;
-                pen.line(&[(sep, top), (sep, bottom)], RGBColor(200, 200, 200), 1.0)?;
+                let sep = top - PANEL_GAP / 2.0;
+                pen.line(
+                    &[(MARGIN, sep), (self.width - MARGIN, sep)],
+                    RGBColor(200, 200, 200),
+                    1.0,
+                )?;
             }
-            self.panel(&pen, p, x)?;
-            x += self.panel_width(p) + PANEL_GAP;
+            self.panel(&pen, p, MARGIN, top)?;
         }
         self.footer(&pen)
     }
@@ -884,7 +1197,7 @@ impl<'a> Figure<'a> {
         pen.text(
             &format!("Scenario `{}`", sc.name),
             (MARGIN, MARGIN),
-            Txt::new(20.0).bold(),
+            Txt::new(26.0).bold(),
         )?;
         let start = self.panels[0].rollout.start;
         let mut line = format!("{} lanes, T = {} steps", sc.lanes, sc.steps);
@@ -898,13 +1211,21 @@ impl<'a> Figure<'a> {
         } else {
             line.push_str(", the panels start from different states");
         }
+        if self.wind {
+            let w = sc.wind();
+            line.push_str(&format!(
+                ", wind N({}, {}) across the road",
+                num(w.mean),
+                num(w.std)
+            ));
+        }
         if !sc.description.is_empty() {
             line = format!("{}  -  {line}", sc.description);
         }
         pen.text(
             &line,
-            (MARGIN, MARGIN + 26.0),
-            Txt::new(14.0).colour(SUBTLE),
+            (MARGIN, MARGIN + 38.0),
+            Txt::new(LABEL).colour(SUBTLE),
         )
     }
 
@@ -913,8 +1234,8 @@ impl<'a> Figure<'a> {
         pen: &Pen<'_, DB>,
         p: &PanelData<'_>,
         left: f64,
+        top: f64,
     ) -> Result<(), PlotError> {
-        let top = MARGIN + HEADER_H;
         let r = p.rollout;
         pen.text(
             &format!(
@@ -923,7 +1244,7 @@ impl<'a> Figure<'a> {
                 num(r.true_cost)
             ),
             (left, top),
-            Txt::new(18.0).bold(),
+            Txt::new(22.0).bold(),
         )?;
         let weights: Vec<String> = r
             .feature_names
@@ -933,38 +1254,11 @@ impl<'a> Figure<'a> {
             .collect();
         pen.text(
             &format!("weights (normalized): {}", weights.join(", ")),
-            (left, top + 24.0),
-            Txt::new(12.0).colour(SUBTLE),
+            (left, top + 32.0),
+            Txt::new(NOTE).colour(SUBTLE),
         )?;
         let plot_top = top + PANEL_TITLE_H + SUB_TITLE_H;
-        let mut x = left;
-        for o in &r.outcomes {
-            let frame = Frame {
-                left: x + AXIS_LEFT,
-                top: plot_top,
-                w: self.plot_w,
-                h: PLOT_H,
-                xr: self.xr,
-                yr: self.yr,
-            };
-            let (l1, l2) = outcome_titles(r, o);
-            pen.text(
-                &l1,
-                (frame.left, top + PANEL_TITLE_H),
-                Txt::new(14.0).bold(),
-            )?;
-            pen.text(
-                &l2,
-                (frame.left, top + PANEL_TITLE_H + 18.0),
-                Txt::new(12.0).colour(SUBTLE),
-            )?;
-            self.road(pen, &frame, false)?;
-            self.cars(pen, &frame, o)?;
-            self.robot(pen, &frame, &o.steps)?;
-            self.axes(pen, &frame)?;
-            x += AXIS_LEFT + self.plot_w + GAP_SUB;
-        }
-        let frame = Frame {
+        let frame_at = |x: f64| Frame {
             left: x + AXIS_LEFT,
             top: plot_top,
             w: self.plot_w,
@@ -972,40 +1266,206 @@ impl<'a> Figure<'a> {
             xr: self.xr,
             yr: self.yr,
         };
+        let mut x = left;
+        for o in &r.outcomes {
+            let frame = frame_at(x);
+            let (l1, l2) = outcome_titles(r, o);
+            pen.text(
+                &l1,
+                (frame.left, top + PANEL_TITLE_H),
+                Txt::new(LABEL).bold(),
+            )?;
+            pen.text(
+                &l2,
+                (frame.left, top + PANEL_TITLE_H + 25.0),
+                Txt::new(NOTE).colour(SUBTLE),
+            )?;
+            self.road(pen, &frame, false)?;
+            self.cars(pen, &frame, o)?;
+            self.robot(pen, &frame, &o.steps)?;
+            self.collision_rings(pen, &frame, o)?;
+            if let Some(wind) = p.wind {
+                wind_arrow(pen, &frame, wind, o.steps.len())?;
+            }
+            self.axes(pen, &frame)?;
+            x += AXIS_LEFT + self.plot_w + GAP_SUB;
+        }
+        let frame = frame_at(x);
+        let heat = &p.heat;
+        let at_outcome = &r.outcomes[heat.outcome];
+        let step = &at_outcome.steps[heat.t];
         pen.text(
             "cost of these weights",
             (frame.left, top + PANEL_TITLE_H),
-            Txt::new(14.0).bold(),
+            Txt::new(LABEL).bold(),
         )?;
+        let which = if r.outcomes.len() > 1 {
+            format!(" ({})", at_outcome.name)
+        } else {
+            String::new()
+        };
         pen.text(
             &format!(
-                "robot v = {}, heading \u{3c0}/2; cars at t = 0",
-                num(f64::from(p.heat.v))
+                "at t = {}{which}, the closest approach; v = {}",
+                step.t,
+                num(f64::from(heat.v))
             ),
-            (frame.left, top + PANEL_TITLE_H + 18.0),
-            Txt::new(12.0).colour(SUBTLE),
+            (frame.left, top + PANEL_TITLE_H + 25.0),
+            Txt::new(NOTE).colour(SUBTLE),
         )?;
-        self.heatmap(pen, &frame, &p.heat)?;
+        self.heatmap(pen, &frame, heat)?;
         self.road(pen, &frame, true)?;
-        let start = r.start;
-        let path: Vec<(f64, f64)> = r.outcomes[0]
+        let path: Vec<(f64, f64)> = at_outcome
             .steps
             .iter()
             .map(|s| frame.at(f64::from(s.robot[0]), f64::from(s.robot[1])))
             .collect();
-        if r.outcomes.len() == 1 {
-            pen.line(&path, ROBOT_LINE, 1.5)?;
+        pen.line(&path, ROBOT_LINE, 1.5)?;
+        let here = frame.at(f64::from(step.robot[0]), f64::from(step.robot[1]));
+        let plan: Vec<(f64, f64)> = std::iter::once(here)
+            .chain(
+                step.predicted
+                    .iter()
+                    .map(|x| frame.at(f64::from(x[0]), f64::from(x[1]))),
+            )
+            .collect();
+        if plan.len() > 1 {
+            pen.dashed(&plan, WHITE, 2.0, 5.0)?;
         }
-        for c in &p.heat.others {
+        for (c, hypothesis) in &heat.others {
             let at = frame.at(f64::from(c[0]), f64::from(c[1]));
             pen.dot(at, MARKER_R + 1.5, WHITE)?;
-            pen.dot(at, MARKER_R, CAR)?;
+            if *hypothesis {
+                pen.ring(at, MARKER_R, HYPOTHESIS, 1.5)?;
+            } else {
+                pen.dot(at, MARKER_R, CAR)?;
+            }
         }
-        let at = frame.at(f64::from(start[0]), f64::from(start[1]));
-        pen.dot(at, MARKER_R + 1.5, WHITE)?;
-        pen.dot(at, MARKER_R, ROBOT_LINE)?;
+        pen.dot(here, MARKER_R + 1.5, WHITE)?;
+        pen.dot(here, MARKER_R, ROBOT_LINE)?;
         self.axes(pen, &frame)?;
-        self.colour_bar(pen, &frame, &p.heat.scale)
+        self.colour_bar(pen, &frame, &heat.scale)?;
+        self.series(pen, p, left + self.series_left(p), plot_top)
+    }
+
+    /// A red ring around the robot's marker at every step in collision, and the steps
+    /// beside the first.
+    fn collision_rings<DB: DrawingBackend>(
+        &self,
+        pen: &Pen<'_, DB>,
+        f: &Frame,
+        o: &Outcome,
+    ) -> Result<(), PlotError> {
+        let hits = collisions(self.scenario, o);
+        for t in &hits {
+            if let Some(s) = o.steps.iter().find(|s| s.t == *t) {
+                let at = f.at(f64::from(s.robot[0]), f64::from(s.robot[1]));
+                pen.ring(at, MARKER_R + 3.5, COLLISION, 2.5)?;
+            }
+        }
+        if let (Some(first), Some(last)) = (hits.first(), hits.last()) {
+            if let Some(s) = o.steps.iter().find(|s| s.t == *first) {
+                let at = f.at(f64::from(s.robot[0]), f64::from(s.robot[1]));
+                let when = if first == last {
+                    format!("collision t={first}")
+                } else {
+                    format!("collision t={first}-{last}")
+                };
+                pen.text(
+                    &when,
+                    (at.0 + 12.0, at.1 + 12.0),
+                    Txt::new(TICK)
+                        .at(HPos::Left, VPos::Center)
+                        .colour(COLLISION),
+                )?;
+            }
+        }
+        Ok(())
+    }
+
+    /// The charts over time of one panel, stacked, in the box at `(left, top)`
+    /// [`SERIES_W`] wide and [`PLOT_H`] high: one line per outcome, the steps in
+    /// collision shaded, the time axis labelled under the last chart.
+    fn series<DB: DrawingBackend>(
+        &self,
+        pen: &Pen<'_, DB>,
+        p: &PanelData<'_>,
+        left: f64,
+        top: f64,
+    ) -> Result<(), PlotError> {
+        let n = self.strips.len();
+        let h = (PLOT_H - n as f64 * STRIP_TITLE - (n - 1) as f64 * STRIP_GAP) / n as f64;
+        let t_max = self.t_max as f64;
+        let xr = (-0.5, t_max + 0.5);
+        let time_ticks = crate::chart::ticks(0.0, t_max, 8, true);
+        for (k, strip) in self.strips.iter().enumerate() {
+            let y = top + k as f64 * (STRIP_TITLE + h + STRIP_GAP) + STRIP_TITLE;
+            let f = Frame {
+                left,
+                top: y,
+                w: SERIES_W,
+                h,
+                xr,
+                yr: strip.range,
+            };
+            pen.text(
+                &strip.title,
+                (left, y - 4.0),
+                Txt::new(NOTE).bold().at(HPos::Left, VPos::Bottom),
+            )?;
+            for o in &p.rollout.outcomes {
+                for t in collisions(self.scenario, o) {
+                    let t = t as f64;
+                    let a = f.at(t - 0.5, strip.range.1);
+                    let b = f.at(t + 0.5, strip.range.0);
+                    pen.band(a, b, COLLISION, 0.25)?;
+                }
+            }
+            let (lo, hi) = strip.range;
+            if lo < 0.0 && hi > 0.0 {
+                pen.line(
+                    &[f.at(xr.0, 0.0), f.at(xr.1, 0.0)],
+                    RGBColor(200, 200, 200),
+                    1.0,
+                )?;
+            }
+            for (j, o) in p.rollout.outcomes.iter().enumerate() {
+                let pts: Vec<(f64, f64)> = o
+                    .steps
+                    .iter()
+                    .filter_map(|s| strip.quantity.at(s, p.wind).map(|v| f.at(s.t as f64, v)))
+                    .collect();
+                let colour = OUTCOME_LINES[j % OUTCOME_LINES.len()];
+                pen.line(&pts, colour, 2.0)?;
+            }
+            pen.outline(f.at(xr.0, hi), f.at(xr.1, lo), SUBTLE, 1.0)?;
+            let tick = Txt::new(TICK).colour(SUBTLE);
+            for v in crate::chart::ticks_at_least(lo, hi, 4, 2) {
+                let (px, py) = f.at(xr.0, v);
+                pen.line(&[(px - 4.0, py), (px, py)], SUBTLE, 1.0)?;
+                pen.text(
+                    &crate::chart::tick_label(v),
+                    (px - 6.0, py),
+                    tick.at(HPos::Right, VPos::Center),
+                )?;
+            }
+            for t in &time_ticks {
+                let (px, py) = f.at(*t, lo);
+                pen.line(&[(px, py), (px, py + 4.0)], SUBTLE, 1.0)?;
+                if k + 1 == n {
+                    pen.text(
+                        &crate::chart::tick_label(*t),
+                        (px, py + 6.0),
+                        tick.at(HPos::Center, VPos::Top),
+                    )?;
+                }
+            }
+        }
+        pen.text(
+            "t (steps)",
+            (left + SERIES_W / 2.0, top + PLOT_H + 30.0),
+            Txt::new(LABEL).at(HPos::Center, VPos::Top),
+        )
     }
 
     /// The road: off-road, road surface (not on heatmaps), lane lines, edges.
@@ -1088,7 +1548,7 @@ impl<'a> Figure<'a> {
                 pen.text(
                     &label,
                     (at.0 + 7.0, at.1),
-                    Txt::new(11.0).at(HPos::Left, VPos::Center).colour(SUBTLE),
+                    Txt::new(TICK).at(HPos::Left, VPos::Center).colour(SUBTLE),
                 )?;
             }
         }
@@ -1115,7 +1575,7 @@ impl<'a> Figure<'a> {
         if let Some(last) = steps.last() {
             body(pen, f, &last.robot, ROBOT_LATE)?;
         }
-        let label = Txt::new(11.0)
+        let label = Txt::new(TICK)
             .at(HPos::Right, VPos::Center)
             .colour(ROBOT_OUTLINE);
         if let (Some(first), Some(last)) = (steps.first(), steps.last()) {
@@ -1133,14 +1593,14 @@ impl<'a> Figure<'a> {
         let (x0, x1) = f.xr;
         let (y0, y1) = f.yr;
         pen.outline(f.at(x0, y1), f.at(x1, y0), SUBTLE, 1.0)?;
-        let tick = Txt::new(11.0).colour(SUBTLE);
+        let tick = Txt::new(TICK).colour(SUBTLE);
         let mut i = (x0 / 0.1).ceil() as i64;
         while (i as f64) * 0.1 <= x1 + 1e-9 {
             let x = i as f64 * 0.1;
             let (px, py) = f.at(x, y0);
             pen.line(&[(px, py), (px, py + 4.0)], SUBTLE, 1.0)?;
             pen.text(
-                &self::tick(x, 1),
+                &crate::chart::tick_label(x),
                 (px, py + 6.0),
                 tick.at(HPos::Center, VPos::Top),
             )?;
@@ -1153,21 +1613,21 @@ impl<'a> Figure<'a> {
             let (px, py) = f.at(x0, y);
             pen.line(&[(px - 4.0, py), (px, py)], SUBTLE, 1.0)?;
             pen.text(
-                &self::tick(y, 1),
+                &crate::chart::tick_label(y),
                 (px - 6.0, py),
                 tick.at(HPos::Right, VPos::Center),
             )?;
             j += 1;
         }
-        let label = Txt::new(12.0).colour(TEXT);
+        let label = Txt::new(LABEL).colour(TEXT);
         pen.text(
             "px (across)",
-            (f.left + f.w / 2.0, f.top + f.h + 22.0),
+            (f.left + f.w / 2.0, f.top + f.h + 30.0),
             label.at(HPos::Center, VPos::Top),
         )?;
         pen.text(
             "py (forward)",
-            (f.left - 40.0, f.top + f.h / 2.0),
+            (f.left - 62.0, f.top + f.h / 2.0),
             label.at(HPos::Center, VPos::Top).rotated(),
         )
     }
@@ -1219,7 +1679,7 @@ impl<'a> Figure<'a> {
             pen.rect((left, bottom - band), (right, bottom), level_colour(l))?;
         }
         pen.outline((left, f.top), (right, f.top + f.h), SUBTLE, 1.0)?;
-        let tick = Txt::new(11.0).colour(SUBTLE).at(HPos::Left, VPos::Center);
+        let tick = Txt::new(TICK).colour(SUBTLE).at(HPos::Left, VPos::Center);
         for q in 0..=5 {
             let frac = q as f64 / 5.0;
             let y = f.top + f.h * (1.0 - frac);
@@ -1230,38 +1690,80 @@ impl<'a> Figure<'a> {
     }
 
     fn footer<DB: DrawingBackend>(&self, pen: &Pen<'_, DB>) -> Result<(), PlotError> {
-        let mut y = MARGIN
-            + HEADER_H
-            + PANEL_TITLE_H
-            + SUB_TITLE_H
-            + PLOT_H
-            + AXIS_BOTTOM
-            + 12.0
-            + LINE_H / 2.0;
-        let text = Txt::new(13.0).at(HPos::Left, VPos::Center);
-        let mut x = MARGIN + 6.0;
-        // The legend: robot, other car, hypothesis.
-        pen.dot((x, y), MARKER_R, lerp_colour(ROBOT_EARLY, ROBOT_LATE, 0.5))?;
-        let robot = "robot, one marker per step (light to dark: early to late)";
-        pen.text(robot, (x + 10.0, y), text)?;
-        x += 10.0 + 7.2 * robot.len() as f64 + 24.0;
-        pen.dot((x, y), MARKER_R, lerp_colour(CAR_EARLY, CAR, 0.5))?;
-        let car = "other car (likewise); boxes: where each car is at the last step";
-        pen.text(car, (x + 10.0, y), text)?;
-        x += 10.0 + 7.2 * car.len() as f64 + 24.0;
-        if let Some(r) = self.hypotheses() {
-            pen.dashed(&[(x - 12.0, y), (x + 12.0, y)], HYPOTHESIS, 1.5, 4.0)?;
-            pen.dot((x, y), MARKER_R, WHITE)?;
-            pen.ring((x, y), MARKER_R, HYPOTHESIS, 1.5)?;
-            let s = format!("a hypothesis of the other car before the reveal at t = {r}");
-            pen.text(&s, (x + 16.0, y), text)?;
+        let mut y = self.footer_top() + LINE_H / 2.0;
+        let text = Txt::new(LABEL).at(HPos::Left, VPos::Center);
+        for line in &self.legend {
+            let mut x = MARGIN + 16.0;
+            for item in line {
+                match item {
+                    LegendItem::Robot(_) => {
+                        pen.dot((x, y), MARKER_R, lerp_colour(ROBOT_EARLY, ROBOT_LATE, 0.5))?;
+                        pen.ring((x, y), MARKER_R, ROBOT_OUTLINE, 1.0)?;
+                    }
+                    LegendItem::Car(_) => {
+                        pen.dot((x, y), MARKER_R, lerp_colour(CAR_EARLY, CAR, 0.5))?;
+                        pen.ring((x, y), MARKER_R, CAR, 1.0)?;
+                    }
+                    LegendItem::Hypothesis(_) => {
+                        pen.dashed(&[(x - 12.0, y), (x + 12.0, y)], HYPOTHESIS, 1.5, 4.0)?;
+                        pen.dot((x, y), MARKER_R, WHITE)?;
+                        pen.ring((x, y), MARKER_R, HYPOTHESIS, 1.5)?;
+                    }
+                    LegendItem::Collision(_) => {
+                        pen.band((x - 12.0, y - 7.0), (x + 12.0, y + 7.0), COLLISION, 0.25)?;
+                        pen.ring((x, y), MARKER_R + 3.5, COLLISION, 2.5)?;
+                    }
+                    LegendItem::Line(c, _) => {
+                        pen.line(&[(x - 12.0, y), (x + 12.0, y)], *c, 2.0)?;
+                    }
+                }
+                pen.text(item.text(), (x + 18.0, y), text)?;
+                x += item.width();
+            }
+            y += LINE_H;
         }
         for line in &self.caption {
-            y += LINE_H;
             pen.text(line, (MARGIN, y), text.colour(SUBTLE))?;
+            y += LINE_H;
         }
         Ok(())
     }
+}
+
+/// The wind as an arrow in the free band at the top of a map (see `Figure::new`): its
+/// direction and length from the mean over the rollout's `steps` steps, labelled with
+/// that mean and the largest gust.
+fn wind_arrow<DB: DrawingBackend>(
+    pen: &Pen<'_, DB>,
+    f: &Frame,
+    wind: &[f32],
+    steps: usize,
+) -> Result<(), PlotError> {
+    let w = &wind[..steps.min(wind.len())];
+    if w.is_empty() {
+        return Ok(());
+    }
+    let mean = w.iter().map(|x| f64::from(*x)).sum::<f64>() / w.len() as f64;
+    let gust = w.iter().map(|x| f64::from(x.abs())).fold(0.0, f64::max);
+    // 0.3 across the road (twice the paper-like mean) is 40 % of the map's width.
+    let len = (mean.abs() / 0.3 * 0.4 * f.w).clamp(14.0, 0.45 * f.w);
+    let dir = if mean < 0.0 { -1.0 } else { 1.0 };
+    let (cx, y) = (f.left + f.w / 2.0, f.top + 20.0);
+    let (a, b) = ((cx - dir * len / 2.0, y), (cx + dir * len / 2.0, y));
+    pen.line(&[a, b], WIND, 3.0)?;
+    pen.line(
+        &[(b.0 - dir * 9.0, y - 6.0), b, (b.0 - dir * 9.0, y + 6.0)],
+        WIND,
+        3.0,
+    )?;
+    let label = format!("wind {} (mean; gusts to {})", num(mean), num(gust));
+    let half = text_width(&label, TICK) / 2.0 + 4.0;
+    pen.band((cx - half, y + 8.0), (cx + half, y + 30.0), WHITE, 0.8)?;
+    pen.text(
+        &label,
+        (cx, y + 10.0),
+        Txt::new(TICK).at(HPos::Center, VPos::Top).colour(WIND),
+    )
 }
 
 /// Half the width and half the length of a car's outline.
@@ -1298,11 +1800,11 @@ fn outcome_titles(r: &Rollout, o: &Outcome) -> (String, String) {
     };
     let t = o.steps.last().map(|s| s.t).unwrap_or(0);
     let l2 = format!(
-        "v {} \u{2192} {}, px {} \u{2192} {} (t = 0 \u{2192} {t})",
+        "v {} \u{2192} {}, px {} \u{2192} {}, t = 0 \u{2192} {t}",
         num(f64::from(first[2])),
         num(f64::from(last[2])),
-        tick(f64::from(first[0]), 2),
-        tick(f64::from(last[0]), 2),
+        num(f64::from(first[0])),
+        num(f64::from(last[0])),
     );
     (l1, l2)
 }

@@ -24,10 +24,12 @@ fn panels<'a>(t: &'a Rollout, p: &'a Rollout) -> Vec<Panel<'a>> {
         Panel {
             title: "true cost".into(),
             rollout: t,
+            wind: None,
         },
         Panel {
             title: "paper surrogate".into(),
             rollout: p,
+            wind: None,
         },
     ]
 }
@@ -114,8 +116,8 @@ fn svg_has_one_robot_marker_per_step_and_the_titles() {
     let robot = format!("stroke=\"{}\"", hex(ROBOT_OUTLINE));
     assert_eq!(
         count(svg, &robot),
-        steps,
-        "one outlined robot marker per step"
+        steps + 1,
+        "one outlined robot marker per step, and the legend's"
     );
     // No hypotheses in scenario 1: no hollow grey markers.
     assert_eq!(count(svg, &format!("stroke=\"{}\"", hex(HYPOTHESIS))), 0);
@@ -147,12 +149,14 @@ fn replanning_has_a_picture_per_outcome_and_hollow_hypotheses() {
     let panel = [Panel {
         title: "true cost".into(),
         rollout: &t,
+        wind: None,
     }];
     let svg = svg_string(&sc, &panel, None).expect("draws");
     assert_eq!(t.outcomes.len(), 2);
     assert!(svg.contains("outcome A (p = 0.5)") && svg.contains("outcome B (p = 0.5)"));
     let robot = format!("stroke=\"{}\"", hex(ROBOT_OUTLINE));
-    assert_eq!(count(&svg, &robot), 2 * sc.steps);
+    // One per step, and the legend's.
+    assert_eq!(count(&svg, &robot), 2 * sc.steps + 1);
     // Before the reveal at t = 3 both hypotheses are drawn hollow in both outcomes:
     // 2 outcomes x 2 hypotheses x 3 steps, plus the legend's.
     let reveal = sc.cars[0].reveal.expect("a reveal");
@@ -215,6 +219,7 @@ fn unknown_extensions_and_bad_input_are_errors() {
     let one = [Panel {
         title: "true cost".into(),
         rollout: &t,
+        wind: None,
     }];
     let jpg = temp("picture.JPG");
     assert_eq!(
@@ -244,6 +249,7 @@ fn unknown_extensions_and_bad_input_are_errors() {
         &[Panel {
             title: "bare".into(),
             rollout: &bare,
+            wind: None,
         }],
         None,
     )
@@ -265,15 +271,28 @@ fn the_heatmap_is_the_cost_of_the_rollouts_weights() {
     let panel = Panel {
         title: "true cost".into(),
         rollout: &t,
+        wind: None,
     };
     let fig = Figure::new(&sc, std::slice::from_ref(&panel)).expect("figure");
     let heat = &fig.panels[0].heat;
     assert_eq!(heat.values.len(), heat.nx * heat.ny);
-    assert_eq!(heat.v, sc.robot.start.nominal()[2]);
-    // The human at t = 0 is the only other car; the collision bump around it is the
+    // It shows the step of the closest approach to the human: no step is closer in
+    // the collision bump's scaled distance, and it is not the start.
+    let steps = &t.outcomes[0].steps;
+    let scaled = |s: &Step| {
+        let ex = f64::from(s.robot[0] - s.others[0][0]) / sc.model.collision_dx;
+        let ey = f64::from(s.robot[1] - s.others[0][1]) / sc.model.collision_dy;
+        ex * ex + ey * ey
+    };
+    assert_eq!(heat.outcome, 0);
+    assert!(heat.t > 0, "the closest approach is later than t = 0");
+    assert!(steps.iter().all(|s| scaled(s) >= scaled(&steps[heat.t])));
+    let step = &steps[heat.t];
+    assert_eq!(heat.v, step.robot[2]);
+    // The human there is the only other car; the collision bump around it is the
     // most expensive place on the map.
-    let human = [sc.cars[0].start[0] as f32, sc.cars[0].start[1] as f32];
-    assert_eq!(heat.others, vec![human]);
+    let human = [step.others[0][0], step.others[0][1]];
+    assert_eq!(heat.others, vec![(human, false)]);
     let (imax, _) = heat
         .values
         .iter()
@@ -317,8 +336,8 @@ fn the_colour_scale_inverts_and_orders() {
     assert_eq!(num(0.0703), "0.0703");
     assert_eq!(num(-0.0), "0");
     assert_eq!(num(12.345), "12.3");
-    assert_eq!(tick(-0.0001, 1), "0");
-    assert_eq!(tick(-0.2, 1), "-0.2");
+    assert_eq!(crate::chart::tick_label(-0.0001), "-0.0001");
+    assert_eq!(crate::chart::tick_label(-0.2), "-0.2");
 }
 
 #[test]
@@ -337,4 +356,150 @@ fn a_missing_font_is_a_clear_error() {
         "{text}"
     );
     assert!(text.contains("SVG"), "{text}");
+}
+
+/// Every `font-size` of an SVG.
+fn font_sizes(svg: &str) -> Vec<f64> {
+    svg.split("font-size=\"")
+        .skip(1)
+        .map(|rest| {
+            rest.split('"')
+                .next()
+                .unwrap_or("")
+                .parse()
+                .expect("a number")
+        })
+        .collect()
+}
+
+/// The contents of every text element of an SVG.
+fn texts(svg: &str) -> Vec<String> {
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|rest| {
+            let body = rest.split_once('>')?.1;
+            Some(body.split("</text>").next()?.trim().to_owned())
+        })
+        .collect()
+}
+
+/// Whether a text shows a whole number with a decimal point (`1.0`, `20.0`).
+fn has_point_zero(text: &str) -> bool {
+    let b = text.as_bytes();
+    (0..b.len().saturating_sub(1)).any(|i| {
+        b[i] == b'.'
+            && b[i + 1] == b'0'
+            && i > 0
+            && b[i - 1].is_ascii_digit()
+            && !b.get(i + 2).is_some_and(u8::is_ascii_digit)
+    })
+}
+
+#[test]
+fn text_is_readable_and_the_pictures_fit_a_screen() {
+    for name in ["finite-horizon", "local-opt", "replanning"] {
+        let sc = scenario(name);
+        let (t, p) = pair(&sc);
+        let (w, h) = natural_size(&sc, &panels(&t, &p)).expect("size");
+        assert!((1100..=1700).contains(&w), "{name}: {w} px wide");
+        assert!(h <= 2000, "{name}: {h} px high");
+        let svg = svg_string(&sc, &panels(&t, &p), None).expect("draws");
+        let sizes = font_sizes(&svg);
+        assert_eq!(sizes.len(), count(&svg, "<text"), "every text has a size");
+        let smallest = sizes.iter().copied().fold(f64::INFINITY, f64::min);
+        assert!(smallest >= 12.0, "{name}: text of {smallest} px");
+        // Labels: no whole number with a point (`1.0`); the time axis counts steps.
+        let texts = texts(&svg);
+        let bad: Vec<&String> = texts.iter().filter(|t| has_point_zero(t)).collect();
+        assert!(bad.is_empty(), "{name}: {bad:?}");
+        assert!(texts.iter().any(|t| t == "t (steps)"), "{name}");
+        for k in [
+            "speed v",
+            "acceleration (control",
+            "steering (control",
+            "true stage cost",
+        ] {
+            assert!(
+                texts.iter().any(|t| t.starts_with(k)),
+                "{name}: no `{k}` chart"
+            );
+        }
+        // Nothing is drawn beyond the picture's edges.
+        for x in svg.split(" x=\"").skip(1) {
+            let x: f64 = x.split('"').next().unwrap_or("").parse().expect("x");
+            assert!((0.0..=f64::from(w)).contains(&x), "{name}: x = {x} of {w}");
+        }
+    }
+    assert!(has_point_zero("t = 1.0") && has_point_zero("20.0"));
+    assert!(!has_point_zero("0.05") && !has_point_zero("1.05") && !has_point_zero("v 1"));
+}
+
+#[test]
+fn a_collision_is_marked_on_the_map_and_over_time_and_only_then() {
+    let sc = scenario("finite-horizon");
+    // Speed alone: the robot drives into the slow human ahead.
+    let mut speed = vec![0.0; sc.num_features()];
+    speed[0] = 1.0;
+    let crash = rollout(&sc, &speed);
+    let hits = collisions(&sc, &crash.outcomes[0]);
+    assert!(!hits.is_empty(), "the speed-only robot collides");
+    let one = [Panel {
+        title: "speed only".into(),
+        rollout: &crash,
+        wind: None,
+    }];
+    let svg = svg_string(&sc, &one, None).expect("draws");
+    let red = hex(COLLISION);
+    // A ring per step in collision on the map and one in the legend.
+    assert_eq!(count(&svg, &format!("stroke=\"{red}\"")), hits.len() + 1);
+    // A band per step in collision on each chart over time and one in the legend.
+    let charts = 4;
+    assert_eq!(
+        count(&svg, &format!("opacity=\"0.25\" fill=\"{red}\"")),
+        charts * hits.len() + 1
+    );
+    let first = hits[0];
+    assert!(svg.contains(&format!("collision t={first}")), "labelled");
+    // Neither the true cost nor the paper's surrogate collides: no red at all.
+    let (t, p) = pair(&sc);
+    for r in [&t, &p] {
+        assert!(collisions(&sc, &r.outcomes[0]).is_empty());
+    }
+    let svg = svg_string(&sc, &panels(&t, &p), None).expect("draws");
+    assert_eq!(count(&svg, &red), 0);
+    assert!(!svg.contains("collision t="));
+}
+
+#[test]
+fn the_wind_is_an_arrow_with_its_strength_when_it_blows() {
+    let sc = scenario("finite-horizon");
+    let wind = crate::world::wind_sequence(&sc, 3);
+    let mut r = Run::new(&sc, &sc.true_weights, sc.robot.start.nominal());
+    r.record = true;
+    r.wind = Some(&wind);
+    let blown = run(&r).expect("runs");
+    let one = [Panel {
+        title: "true cost".into(),
+        rollout: &blown,
+        wind: Some(&wind),
+    }];
+    let svg = svg_string(&sc, &one, None).expect("draws");
+    let mean = wind.iter().map(|w| f64::from(*w)).sum::<f64>() / wind.len() as f64;
+    let label = format!("wind {} (mean", num(mean));
+    assert_eq!(count(&svg, &label), 1, "one arrow label per map");
+    assert!(
+        svg.contains("wind (lateral speed)"),
+        "and a chart over time"
+    );
+    // Arrow: its shaft and its head.
+    assert_eq!(count(&svg, &format!("stroke=\"{}\"", hex(WIND))), 2);
+    // Without wind: none of it.
+    let calm = rollout(&sc, &sc.true_weights);
+    let one = [Panel {
+        title: "true cost".into(),
+        rollout: &calm,
+        wind: None,
+    }];
+    let svg = svg_string(&sc, &one, None).expect("draws");
+    assert!(!svg.contains("wind") && !svg.contains(&hex(WIND)));
 }
