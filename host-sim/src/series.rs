@@ -4,9 +4,14 @@
 //! [`draw_task`] puts a strip of its poses above the charts: one row per rollout,
 //! [`FRAMES`] poses at evenly spaced steps, each labelled with its step.
 //!
+//! A legend above the charts names each rollout's colour (never over the data); the
+//! time axis counts steps in whole numbers; text follows [`crate::chart`] (even sizes,
+//! at least [`crate::chart::MIN_TEXT_PX`]).
+//!
 //! SVG (`.svg`) or PNG (`.png`); both need a TrueType font for their labels (see
 //! [`crate::plot::ensure_font`]). The same input gives the same bytes.
 
+use crate::chart::{self, Swatch};
 use crate::plot::{ensure_font, PlotError};
 use crate::task::{Sketch, Task, TaskRollout};
 use plotters::coord::Shift;
@@ -25,7 +30,13 @@ const COLOURS: [RGBColor; 4] = [
 pub const FRAMES: usize = 12;
 
 /// The height of one rollout's row of poses, pixels.
-const STRIP_ROW: u32 = 150;
+const STRIP_ROW: u32 = 160;
+
+/// The height of the title and the legend above everything, pixels.
+const HEADER: u32 = 84;
+
+/// The width of the picture, pixels.
+pub const WIDTH: u32 = 1400;
 
 /// Draws `rollouts` (`(title, rollout)`, their first outcome) to `path`, without poses.
 pub fn draw(rollouts: &[(&str, &TaskRollout)], path: &Path) -> Result<(), PlotError> {
@@ -103,8 +114,8 @@ pub fn draw_sketched(
     let cols = 2usize;
     let rows = charts.div_ceil(cols);
     let size = (
-        1200u32,
-        60 + STRIP_ROW * strips.len() as u32 + 260 * rows as u32,
+        WIDTH,
+        HEADER + STRIP_ROW * strips.len() as u32 + 290 * rows as u32,
     );
     ensure_font()?;
     let ext = path
@@ -196,13 +207,13 @@ fn render_strip<DB: DrawingBackend>(
     span: (f64, f64, f64),
 ) -> Result<(), PlotError> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw(e.to_string());
-    let label = ("sans-serif", 14).into_font().color(&BLACK);
-    area.draw_text(title, &label, (20, 4)).map_err(err)?;
+    let label = chart::font(18.0).into_font().color(&BLACK);
+    area.draw_text(title, &label, (20, 2)).map_err(err)?;
     let (width, y0, y1) = span;
     let (w, h) = area.dim_in_pixel();
-    let (top, margin) = (22i32, 6i32);
+    let (top, margin) = (26i32, 6i32);
     let cell = (w as i32 - 40) / FRAMES as i32;
-    let inner_h = h as i32 - top - 20 - margin;
+    let inner_h = h as i32 - top - 22 - margin;
     let scale = (f64::from(cell - 2 * margin) / width).min(f64::from(inner_h) / (y1 - y0));
     for (k, (t, sk)) in frames.iter().enumerate() {
         let Some((a, b, _, _)) = bounds(std::iter::once(sk)) else {
@@ -218,7 +229,7 @@ fn render_strip<DB: DrawingBackend>(
         };
         let frame = [
             (20 + cell * k as i32, top),
-            (20 + cell * (k as i32 + 1) - 2, h as i32 - 20),
+            (20 + cell * (k as i32 + 1) - 2, h as i32 - 22),
         ];
         area.draw(&Rectangle::new(
             frame,
@@ -242,12 +253,14 @@ fn render_strip<DB: DrawingBackend>(
             area.draw(&Circle::new(px(d), 3, colour.filled()))
                 .map_err(err)?;
         }
-        area.draw_text(
-            &format!("t = {t}"),
-            &("sans-serif", 12).into_font().color(&BLACK),
-            (cx - 16, h as i32 - 17),
-        )
-        .map_err(err)?;
+        let centred = chart::font(16.0).into_font().color(&BLACK).pos(
+            plotters::style::text_anchor::Pos::new(
+                plotters::style::text_anchor::HPos::Center,
+                plotters::style::text_anchor::VPos::Top,
+            ),
+        );
+        area.draw_text(&format!("t = {t}"), &centred, (cx, h as i32 - 18))
+            .map_err(err)?;
     }
     Ok(())
 }
@@ -261,18 +274,26 @@ fn render<DB: DrawingBackend>(
 ) -> Result<(), PlotError> {
     let err = |e: DrawingAreaErrorKind<DB::ErrorType>| PlotError::Draw(e.to_string());
     root.fill(&WHITE).map_err(err)?;
-    let (top, body) = root.split_vertically(60);
-    let legend: Vec<String> = rollouts
-        .iter()
-        .map(|(t, r)| format!("{t}: true cost {:.4}", r.true_cost))
-        .collect();
+    let (top, body) = root.split_vertically(HEADER);
     let scenario = rollouts.first().map_or("", |(_, r)| r.scenario.as_str());
     top.draw_text(
-        &format!("{scenario} — {}", legend.join(", ")),
-        &("sans-serif", 20).into_font().color(&BLACK),
-        (20, 20),
+        &format!("{scenario}: the rollouts over time"),
+        &chart::font(24.0).into_font().color(&BLACK),
+        (20, 14),
     )
     .map_err(err)?;
+    // The legend, above the charts: each rollout's colour, name and true cost.
+    let legend: Vec<(Swatch, String)> = rollouts
+        .iter()
+        .enumerate()
+        .map(|(k, (t, r))| {
+            (
+                Swatch::Line(COLOURS[k % COLOURS.len()], 3),
+                format!("{t}: true cost {:.4}", r.true_cost),
+            )
+        })
+        .collect();
+    chart::legend_row(&top, &legend, (20, 62), 18.0).map_err(PlotError::Draw)?;
     let (strip_area, body) = body.split_vertically(STRIP_ROW * strips.len() as u32);
     if !strips.is_empty() {
         // One scale for every frame of every row: the widest pose and the full height.
@@ -308,15 +329,20 @@ fn render<DB: DrawingBackend>(
         let pad = 0.05 * (hi - lo);
         let t_max = all.map(|p| p.0).fold(1.0f64, f64::max);
         let mut chart = ChartBuilder::on(area)
-            .caption(&title, ("sans-serif", 16))
-            .margin(10)
-            .x_label_area_size(30)
-            .y_label_area_size(60)
+            .caption(&title, chart::font(20.0))
+            .margin(12)
+            .x_label_area_size(44)
+            .y_label_area_size(64)
             .build_cartesian_2d(0.0..t_max, (lo - pad)..(hi + pad))
             .map_err(|e| PlotError::Draw(e.to_string()))?;
         chart
             .configure_mesh()
             .x_desc("t (steps)")
+            .x_labels(10)
+            .x_label_formatter(&|x| chart::integer_label(*x))
+            .y_label_formatter(&|y| chart::tick_label(*y))
+            .label_style(chart::font(16.0))
+            .axis_desc_style(chart::font(16.0))
             .light_line_style(WHITE.mix(0.0))
             .draw()
             .map_err(|e| PlotError::Draw(e.to_string()))?;
@@ -328,4 +354,107 @@ fn render<DB: DrawingBackend>(
         }
     }
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::task::{TaskOutcome, TaskStep};
+    use crate::MathChoice;
+
+    /// A made-up rollout of a plant with two states and one control, `n` steps.
+    fn rollout(n: usize, gain: f32) -> TaskRollout {
+        let steps = (0..n)
+            .map(|t| {
+                let x = gain * (t as f32 * 0.2).sin();
+                TaskStep {
+                    t,
+                    state: vec![x, -x],
+                    control: vec![0.5 * x],
+                    cost: x * x,
+                    features: vec![x * x],
+                    predicted: Vec::new(),
+                    fault: None,
+                    error: None,
+                }
+            })
+            .collect();
+        TaskRollout {
+            scenario: "made-up".into(),
+            plant: "made-up".into(),
+            math: MathChoice::Libm,
+            start: vec![0.0, 0.0],
+            weights: vec![1.0],
+            feature_names: vec!["x2".into()],
+            state_names: vec!["x".into(), "v".into()],
+            control_names: vec!["u".into()],
+            true_cost: f64::from(gain),
+            outcomes: vec![TaskOutcome {
+                name: "only".into(),
+                probability: 1.0,
+                true_cost: f64::from(gain),
+                faults: 0,
+                steps,
+            }],
+            planner_time: Default::default(),
+            planner_steps: 0,
+            unit_context: true,
+        }
+    }
+
+    /// Every `<text>` of an SVG as `(y, size, content)`.
+    fn texts(svg: &str) -> Vec<(f64, f64, String)> {
+        let attr = |tag: &str, name: &str| -> f64 {
+            tag.split(&format!(" {name}=\""))
+                .nth(1)
+                .and_then(|r| r.split('"').next())
+                .and_then(|v| v.parse().ok())
+                .unwrap_or(f64::NAN)
+        };
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|rest| {
+                let (tag, body) = rest.split_once('>')?;
+                let body = body.split("</text>").next()?.trim().to_owned();
+                Some((attr(tag, "y"), attr(tag, "font-size"), body))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn the_legend_is_above_the_charts_and_time_ticks_are_whole_steps() {
+        let (a, b) = (rollout(160, 1.0), rollout(160, 2.0));
+        let path =
+            std::env::temp_dir().join(format!("ocd-mpc-series-test-{}.svg", std::process::id()));
+        draw(&[("C", &a), ("D", &b)], &path).expect("draws");
+        let svg = std::fs::read_to_string(&path).expect("written");
+        let _ = std::fs::remove_file(&path);
+        let texts = texts(&svg);
+        // Readable: every text at least 12 px (the em plotters writes).
+        for (_, size, body) in &texts {
+            assert!(*size >= 12.0, "`{body}` at {size} px");
+        }
+        // The legend names both rollouts with their costs, above every chart's title.
+        let y_of = |s: &str| {
+            texts
+                .iter()
+                .find(|t| t.2.starts_with(s))
+                .map(|t| t.0)
+                .unwrap_or_else(|| panic!("no text `{s}`"))
+        };
+        let legend = y_of("C: true cost 1.0000").max(y_of("D: true cost 2.0000"));
+        assert!(legend < f64::from(HEADER), "legend at y = {legend}");
+        for chart in ["state x", "state v", "control u", "true stage cost"] {
+            assert!(y_of(chart) > f64::from(HEADER), "{chart}");
+        }
+        // Time ticks: whole numbers, `20` not `20.0`, and no lone `-0`.
+        let t20 = texts.iter().filter(|t| t.2 == "20").count();
+        assert!(t20 >= 4, "a `20` tick on each chart's time axis ({t20})");
+        for (_, _, body) in &texts {
+            assert!(
+                !body.ends_with(".0") && body != "-0",
+                "a label `{body}` in the SVG"
+            );
+        }
+    }
 }
