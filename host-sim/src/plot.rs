@@ -261,8 +261,8 @@ const ROAD_EDGE: RGBColor = RGBColor(70, 70, 70);
 const TEXT: RGBColor = RGBColor(25, 25, 25);
 const SUBTLE: RGBColor = RGBColor(90, 90, 90);
 
-/// Steps in collision: the collision bump above this (as `report::describe` words it,
-/// "collides"); marked in red on the maps and on the time axis.
+/// Steps in collision: the collision bump above this (what [`crate::report::behaviour`]
+/// calls "collides"); marked in red on the maps and on the time axis.
 pub const COLLIDES: f32 = 0.5;
 
 /// Collision markers and bands.

@@ -273,7 +273,7 @@ pub fn behaviour(scenario: &Scenario, outcome: &Outcome) -> String {
         .iter()
         .map(|s| s.features.get(scenario.lanes + 2).copied().unwrap_or(0.0))
         .fold(0.0f32, f32::max);
-    if worst > 0.5 {
+    if worst > crate::plot::COLLIDES {
         words.push(format!("collides (bump up to {worst:.2})"));
     } else if worst > 0.01 {
         words.push(format!("comes close to a car (bump up to {worst:.2})"));
