@@ -266,7 +266,11 @@ mod tests {
         assert_eq!(nice_step(0.0, 1.0, 5), 0.2);
         // A short range gets two ticks at least, not one.
         assert_eq!(ticks(0.6, 1.24, 3, false), vec![1.0]);
-        assert_eq!(ticks_at_least(0.6, 1.24, 3, 2), vec![0.6, 0.8, 1.0, 1.2]);
+        let labels: Vec<String> = ticks_at_least(0.6, 1.24, 3, 2)
+            .iter()
+            .map(|v| tick_label(*v))
+            .collect();
+        assert_eq!(labels, ["0.6", "0.8", "1", "1.2"]);
     }
 
     /// The bottom row of ink of each column range in a rendered line of text.

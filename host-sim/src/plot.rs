@@ -443,15 +443,21 @@ fn lerp_colour(a: RGBColor, b: RGBColor, t: f64) -> RGBColor {
     RGBColor(mix(a.0, b.0), mix(a.1, b.1), mix(a.2, b.2))
 }
 
-/// A number with about three significant digits, `0` without a sign.
+/// A number with about three significant digits (at most six decimals), `0` without a
+/// sign (also for a tiny negative number that rounds to zero).
 fn num(v: f64) -> String {
     if v.abs() < 5e-13 {
         return "0".into();
     }
     let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 6) as usize;
     let s = format!("{v:.digits$}");
-    if s.contains('.') {
+    let s = if s.contains('.') {
         s.trim_end_matches('0').trim_end_matches('.').to_owned()
+    } else {
+        s
+    };
+    if s == "-0" {
+        "0".into()
     } else {
         s
     }

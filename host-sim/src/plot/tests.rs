@@ -335,6 +335,8 @@ fn the_colour_scale_inverts_and_orders() {
     assert_eq!(flat.frac(1.0), 0.5);
     assert_eq!(num(0.0703), "0.0703");
     assert_eq!(num(-0.0), "0");
+    assert_eq!(num(-1e-8), "0");
+    assert_eq!(num(-2e-6), "-0.000002");
     assert_eq!(num(12.345), "12.3");
     assert_eq!(crate::chart::tick_label(-0.0001), "-0.0001");
     assert_eq!(crate::chart::tick_label(-0.2), "-0.2");
