@@ -1808,3 +1808,60 @@ pub fn search_with_registry(
 ) -> Result<SearchResult, Error> {
     Search::with_registry(registry, settings)?.run(None, &mut Quiet)
 }
+
+/// Searches whose fitness is computed elsewhere (the Python package's Dask cluster):
+/// the same generations, journal and result as [`Search::run_generations`], with each
+/// generation's candidates handed to an evaluator.
+impl Search {
+    /// The problem the search evaluates its candidates on (its task, starts and wind).
+    pub fn problem(&self) -> &Problem {
+        &self.problem
+    }
+
+    /// The scenario's canonical TOML ([`Task::to_toml`]), as the journal pins it.
+    pub fn scenario_toml(&self) -> &str {
+        &self.scenario_toml
+    }
+
+    /// Runs one generation as [`Search::generation`] does, but with the fitness of its
+    /// candidates (normalized, in order) from `evaluate`, which must return one fitness
+    /// per candidate, computed as [`Problem::fitness`] does for the same bits; then
+    /// appends the generation to the journal `checkpoint` (if given; opened, or written
+    /// whole, at the first call). Returns `false` (and does nothing) once the budget is
+    /// spent. After an error the search is not to be continued (its optimizer has
+    /// proposed a generation it was not told); the journal holds every generation
+    /// before it, so it resumes.
+    pub fn generation_with(
+        &mut self,
+        checkpoint: Option<&Path>,
+        evaluate: &mut dyn FnMut(&[Vec<f64>]) -> Result<Vec<f64>, Error>,
+    ) -> Result<bool, Error> {
+        if let Some(path) = checkpoint {
+            self.open_journal(path)?;
+        }
+        if self.done() {
+            return Ok(false);
+        }
+        let (raw, take) = self.propose();
+        let normalized: Vec<Vec<f64>> = raw[..take].iter().map(|w| normalize(w)).collect();
+        let fitness = evaluate(&normalized)?;
+        if fitness.len() != take {
+            return Err(Error::Settings(format!(
+                "the evaluator returned {} fitness values for {take} candidates",
+                fitness.len()
+            )));
+        }
+        if let Some((i, m)) = fitness
+            .iter()
+            .enumerate()
+            .find_map(|(i, f)| check_fitness(*f).err().map(|m| (i, m)))
+        {
+            return Err(Error::Settings(format!("the evaluator's fitness {i}: {m}")));
+        }
+        self.absorb(&raw, normalized, fitness)?;
+        if checkpoint.is_some() {
+            self.append_record()?;
+        }
+        Ok(true)
+    }
+}
