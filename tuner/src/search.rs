@@ -1809,6 +1809,10 @@ pub fn search_with_registry(
     Search::with_registry(registry, settings)?.run(None, &mut Quiet)
 }
 
+/// An outside evaluator of a generation ([`Search::generation_with`]): the normalized
+/// candidates in, one fitness per candidate out.
+pub type Evaluator<'a> = dyn FnMut(&[Vec<f64>]) -> Result<Vec<f64>, Error> + 'a;
+
 /// Searches whose fitness is computed elsewhere (the Python package's Dask cluster):
 /// the same generations, journal and result as [`Search::run_generations`], with each
 /// generation's candidates handed to an evaluator.
@@ -1834,7 +1838,7 @@ impl Search {
     pub fn generation_with(
         &mut self,
         checkpoint: Option<&Path>,
-        evaluate: &mut dyn FnMut(&[Vec<f64>]) -> Result<Vec<f64>, Error>,
+        evaluate: &mut Evaluator<'_>,
     ) -> Result<bool, Error> {
         if let Some(path) = checkpoint {
             self.open_journal(path)?;
