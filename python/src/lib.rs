@@ -204,6 +204,17 @@ fn start_rows(py: Python<'_>, obj: &Bound<'_, PyAny>, task: &dyn Task) -> PyResu
         .collect()
 }
 
+/// The one row of `rows` (a vector, or a matrix of one row), else an input error.
+fn one<T>(py: Python<'_>, mut rows: Vec<T>, what: &str) -> PyResult<T> {
+    if rows.len() != 1 {
+        return Err(input(
+            py,
+            format!("{what}: one vector expected, got {} rows", rows.len()),
+        ));
+    }
+    Ok(rows.remove(0))
+}
+
 /// A list of f32 vectors as an N×M float32 array (N×0 for N empty vectors).
 fn f32_matrix<'py>(py: Python<'py>, m: &[Vec<f32>]) -> PyResult<Bound<'py, PyArray2<f32>>> {
     PyArray2::from_vec2(py, m).map_err(|e| input(py, e.to_string()))
@@ -398,7 +409,7 @@ impl Scenario {
                 )
             })?
         } else {
-            weight_rows(py, weights, task)?.0.remove(0)
+            one(py, weight_rows(py, weights, task)?.0, "weights")?
         };
         check_weights(&w).map_err(|e| input(py, e))?;
         if wind && !task.has_wind() {
@@ -412,7 +423,7 @@ impl Scenario {
         }
         let (x0, wind_seed) = match (start, seed) {
             (Some(s), _) => {
-                let s = start_rows(py, s, task)?.remove(0);
+                let s = one(py, start_rows(py, s, task)?, "start")?;
                 (s, wind.then_some(0))
             }
             (None, Some(k)) => {

@@ -211,3 +211,22 @@ def test_result_files_read_and_write_through_the_tuners_types(tuner, tmp_path):
     (tmp_path / "junk.json").write_text("{")
     with pytest.raises(o.FileError, match="not JSON"):
         o.read_result(tmp_path / "junk.json")
+
+
+def test_a_rollout_of_bad_input_raises():
+    sc = o.Scenario.load("replanning")
+    n = len(sc.feature_names)
+    for bad, words in [
+        (np.ones((0, n)), "one vector expected, got 0 rows"),
+        (np.ones((2, n)), "one vector expected, got 2 rows"),
+        ("nonsense", "expected `true`"),
+        ([1.0] * (n - 1), f"{n - 1} values for {n} features"),
+    ]:
+        with pytest.raises(o.InputError, match=words):
+            o.rollout(sc, bad)
+    with pytest.raises(o.InputError, match="one vector expected"):
+        o.rollout(sc, "true", start=np.zeros((0, 4)))
+    with pytest.raises(o.InputError, match="start or a seed"):
+        o.rollout(sc, "true", start=[0.0, 0.0, 1.0, 0.0], seed=1)
+    with pytest.raises(o.InputError, match="no wind"):
+        o.rollout("cartpole-swingup", "true", wind=True)
