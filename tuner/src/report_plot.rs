@@ -236,6 +236,7 @@ mod tests {
                 value_iteration_seconds: 0.0,
             },
             cross_math: Vec::new(),
+            time_budget: Vec::new(),
             seconds: 0.0,
         }
     }
