@@ -221,6 +221,35 @@ pub fn print_out(text: &str) -> Result<(), String> {
         })
 }
 
+/// Writes `args` to standard error and ignores a failure: a message for the user is
+/// never worth a panic, and `eprint!` panics when standard error is a closed pipe
+/// (`host-sim run --json - 2>&- | jq .` with a reader that closed it). Used through
+/// [`stderr!`](crate::stderr) and [`stderrln!`](crate::stderrln).
+pub fn write_stderr(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut err = std::io::stderr().lock();
+    let _ = err.write_fmt(args);
+    let _ = err.flush();
+}
+
+/// `eprint!` that cannot panic: writes to standard error, ignoring a closed or failing
+/// stream ([`cli::write_stderr`](crate::cli::write_stderr)).
+#[macro_export]
+macro_rules! stderr {
+    ($($arg:tt)*) => {
+        $crate::cli::write_stderr(::std::format_args!($($arg)*))
+    };
+}
+
+/// `eprintln!` that cannot panic: writes a line to standard error, ignoring a closed
+/// or failing stream ([`cli::write_stderr`](crate::cli::write_stderr)).
+#[macro_export]
+macro_rules! stderrln {
+    ($($arg:tt)*) => {
+        $crate::cli::write_stderr(::std::format_args!("{}\n", ::std::format_args!($($arg)*)))
+    };
+}
+
 /// The exit code of a command line that ended with `result`, the table both tools
 /// document: 0 on success and after a closed standard output ([`STDOUT_CLOSED`],
 /// nothing printed); otherwise `error: <message>` on standard error and 2 for a
@@ -231,11 +260,11 @@ pub fn exit_code(result: Result<(), CliError>) -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(CliError::Failure(e)) if e == STDOUT_CLOSED => ExitCode::SUCCESS,
         Err(CliError::Usage(e)) => {
-            eprintln!("error: {e}");
+            crate::stderrln!("error: {e}");
             ExitCode::from(2)
         }
         Err(CliError::Failure(e)) => {
-            eprintln!("error: {e}");
+            crate::stderrln!("error: {e}");
             ExitCode::FAILURE
         }
     }
@@ -312,7 +341,7 @@ fn run_scenario(registry: &Registry, args: &RunArgs) -> Result<Arc<dyn Task>, Cl
                 embedded.as_deref(),
             )?;
             for w in &found.warnings {
-                eprintln!("warning: {w}");
+                crate::stderrln!("warning: {w}");
             }
             return Ok(found.task);
         }
@@ -324,7 +353,7 @@ fn run_scenario(registry: &Registry, args: &RunArgs) -> Result<Arc<dyn Task>, Cl
                     crate::result_scenario::resolve(registry, path, &name, &recorded, Some(text))?
                         .task;
                 if tuned.to_toml() != given.to_toml() {
-                    eprintln!(
+                    crate::stderrln!(
                         "warning: --scenario {s} differs from the copy embedded in {}: using \
                          the embedded copy (the result was tuned on it)",
                         path.display()
@@ -511,7 +540,7 @@ fn sayer(args: &RunArgs) -> impl Fn(String) -> Result<(), String> {
         if quiet {
             Ok(())
         } else if json_to_stdout {
-            eprint!("{text}");
+            crate::stderr!("{text}");
             Ok(())
         } else {
             print_out(&text)

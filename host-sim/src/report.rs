@@ -55,7 +55,7 @@ impl WeightSpec {
             WeightSpec::File(path) => {
                 let (w, from) = read_result_weights(path)?;
                 if let Some(from) = from.filter(|f| *f != scenario.name) {
-                    eprintln!(
+                    crate::stderrln!(
                         "note: {} was tuned for scenario {from}, running it on {}",
                         path.display(),
                         scenario.name

@@ -316,6 +316,58 @@ fn a_closed_pipe_ends_quietly_with_exit_0() {
     }
 }
 
+/// A standard error whose reader is gone before the program starts: every write to it
+/// fails with EPIPE (`eprintln!` panics on that, exit 101).
+fn closed_stderr() -> std::io::PipeWriter {
+    let (reader, writer) = std::io::pipe().expect("a pipe");
+    drop(reader);
+    writer
+}
+
+#[test]
+fn a_closed_standard_error_is_no_panic() {
+    // (arguments, expected exit code, whether standard output must be JSON)
+    let cases: [(&[&str], i32, bool); 4] = [
+        // The summary goes to standard error with `--json -`.
+        (
+            &["run", "--scenario", "finite-horizon", "--json", "-"],
+            0,
+            true,
+        ),
+        // A usage error, and a failure: `error: ...` goes nowhere, the code stays.
+        (
+            &["run", "--scenario", "finite-horizon", "--math", "nope"],
+            2,
+            false,
+        ),
+        (&["run", "--scenario", "/nonexistent/s.toml"], 1, false),
+        (
+            &[
+                "run",
+                "--scenario",
+                "finite-horizon",
+                "--weights",
+                "/nonexistent.json",
+            ],
+            1,
+            false,
+        ),
+    ];
+    for (args, code, json) in cases {
+        let out = Command::new(env!("CARGO_BIN_EXE_host-sim"))
+            .args(args)
+            .stdout(Stdio::piped())
+            .stderr(closed_stderr())
+            .output()
+            .expect("runs");
+        assert_eq!(out.status.code(), Some(code), "{args:?}");
+        if json {
+            let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+            assert!(v.get("outcomes").is_some(), "{args:?}");
+        }
+    }
+}
+
 #[test]
 fn a_syntax_error_names_the_key_never_the_value() {
     for (line, field) in [

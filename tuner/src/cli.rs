@@ -319,10 +319,10 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
         } => {
             let baked = crate::bake::load_with_registry(registry, &results)?;
             for warning in baked.iter().flat_map(|b| &b.warnings) {
-                eprintln!("warning: {warning}");
+                host_sim::stderrln!("warning: {warning}");
             }
             for warning in crate::bake::check_validation(&baked, allow_worse)? {
-                eprintln!("warning: {warning}");
+                host_sim::stderrln!("warning: {warning}");
             }
             let (rust, header) = crate::bake::outputs(&baked, rust.as_deref(), header.as_deref())?;
             crate::bake::write(&baked, &rust, &header)?;
@@ -467,7 +467,7 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         if let Some(plot) = &args.plot {
             crate::convergence_plot::search_plot(&result, plot)?;
         }
-        eprint!(
+        host_sim::stderr!(
             "{}",
             summary_text(&result, "wrote the result to standard output")
         );
@@ -487,9 +487,9 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         let s = Search::resume_with_problem(settings, problem, &checkpoint)
             .map_err(|e| e.to_string())?;
         for w in s.warnings() {
-            eprintln!("warning: {w}");
+            host_sim::stderrln!("warning: {w}");
         }
-        eprintln!(
+        host_sim::stderrln!(
             "resuming {} after {} evaluations",
             checkpoint.display(),
             s.result().evaluations.len()

@@ -455,7 +455,7 @@ fn diverged_as_worst(
 }
 
 fn warn_diverged(what: &str, weights: &[f64], start: usize) -> f64 {
-    eprintln!(
+    host_sim::stderrln!(
         "warning: the rollout of weights {weights:?} from start {start} diverged ({what}); \
          recorded as fitness {DIVERGED_FITNESS:e}"
     );
@@ -992,7 +992,7 @@ pub fn kill_point(phase: &dyn Fn() -> String) {
     if n != target {
         return;
     }
-    eprintln!("{KILL_AT_VAR}: killed at point {n}: {}", phase());
+    host_sim::stderrln!("{KILL_AT_VAR}: killed at point {n}: {}", phase());
     // `unsafe` is forbidden in this crate, so the signal comes from kill(1); the process
     // dies while it waits (or sleeps). Abort if the signal could not be sent.
     let _ = std::process::Command::new("kill")

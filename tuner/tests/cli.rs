@@ -503,3 +503,58 @@ fn tuner_conventions_value_enums_error_prefix_and_version() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.starts_with("error: "), "{err}");
 }
+
+#[test]
+fn a_closed_standard_error_is_no_panic() {
+    let d = dir("closed-stderr");
+    let out = d.join("r.json");
+    // (arguments, expected exit code)
+    let cases: [(Vec<&str>, i32); 4] = [
+        // The summary of `--out -` goes to standard error.
+        (
+            vec![
+                "search",
+                "--scenario",
+                "finite-horizon",
+                "--budget",
+                "9",
+                "--out",
+                "-",
+            ],
+            0,
+        ),
+        // A search with its progress and summary, then `bake` of that result
+        // (warnings and the held-out check go to standard error).
+        (
+            vec![
+                "search",
+                "--scenario",
+                "finite-horizon",
+                "--budget",
+                "9",
+                "--out",
+                s(&out),
+            ],
+            0,
+        ),
+        (vec!["search", "--scenario", "finite-horizon", "--bogus"], 2),
+        (vec!["bake", "/nonexistent/r.json"], 1),
+    ];
+    for (args, code) in cases {
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        let o = Command::new(env!("CARGO_BIN_EXE_tuner"))
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(writer)
+            .output()
+            .expect("runs");
+        assert_eq!(o.status.code(), Some(code), "{args:?}");
+        if args.last() == Some(&"-") {
+            let v: serde_json::Value = serde_json::from_slice(&o.stdout).expect("JSON");
+            assert!(v.get("best").is_some(), "{args:?}");
+        }
+    }
+    assert!(out.exists());
+    std::fs::remove_dir_all(&d).ok();
+}
