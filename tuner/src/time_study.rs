@@ -134,7 +134,7 @@ pub fn markdown(studies: &[TimeBudget]) -> String {
     };
     let _ = writeln!(
         s,
-        "## Time budget: the paper's protocol beside a global search\n"
+        "\n## Time budget: the paper's protocol beside a global search\n"
     );
     let _ = writeln!(
         s,
