@@ -54,7 +54,7 @@ def test_blocks_cover_every_rollout_once():
         seen = np.zeros((n, m), dtype=int)
         for rs, cs in blocks(n, m, c):
             seen[rs, cs] += 1
-            assert (rs.stop - rs.start) * (cs.stop - cs.start) <= max(c, m) 
+            assert (rs.stop - rs.start) * (cs.stop - cs.start) <= max(c, m)
         assert (seen == 1).all(), (n, m, c)
 
 
