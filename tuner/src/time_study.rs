@@ -56,7 +56,8 @@ pub struct Trial {
 pub struct TimeBudget {
     /// The scenario.
     pub scenario: String,
-    /// Per method of [`METHODS`]: its trials.
+    /// Per method, in table order (the paper's CMA-ES, the `bipop` portfolio, the paper's
+    /// random search): its trials.
     pub methods: Vec<Vec<Trial>>,
     /// The portfolio's evaluation budget.
     pub evaluations: usize,
