@@ -286,7 +286,11 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                     math,
                 }
             };
-            // The folder first: a bad --out is found before the searches, not after.
+            // The scenario, then the folder: neither a bad scenario nor a bad --out is
+            // found after the searches, and a bad scenario leaves no folder behind.
+            registry
+                .load(&scenario)
+                .map_err(|e| format!("scenario: {e}"))?;
             crate::outputs::prepare_dir(&out, "tuner study", crate::outputs::STUDY_MARKER)?;
             let methods = [Method::Cmaes, Method::Random];
             let mut progress = Bar(crate::progress::bar(

@@ -93,3 +93,32 @@ fn the_study_command_writes_its_tables_and_result_files() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_study_of_a_bad_scenario_leaves_no_folder_behind() {
+    let dir = std::env::temp_dir().join(format!("ocd-study-bad-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let bad = dir.with_extension("toml");
+    std::fs::write(&bad, "steps = \"many\"\n").expect("write");
+    for scenario in [bad.to_str().expect("utf-8"), "no-such-scenario"] {
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
+            .args([
+                "study",
+                "--scenario",
+                scenario,
+                "--trials",
+                "1",
+                "--budget",
+                "2",
+            ])
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .expect("tuner runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{scenario}: {err}");
+        assert!(err.starts_with("error: scenario: "), "{scenario}: {err}");
+        assert!(!dir.exists(), "{scenario}: {} was created", dir.display());
+    }
+    let _ = std::fs::remove_file(&bad);
+}
