@@ -1499,40 +1499,11 @@ fn checkpoint_path(out: PathBuf) -> PathBuf {
     ts::checkpoint_path(&out)
 }
 
-/// Refuses an `--out` the result cannot be written to, before the search (as `tuner
-/// search` does): a directory, a missing or unwritable folder.
+/// Refuses an `--out` the result cannot be written to, before the search, with `tuner
+/// search`'s own check: a directory, a missing or unwritable folder.
 #[pyfunction]
 fn check_out(py: Python<'_>, out: PathBuf) -> PyResult<()> {
-    if out.is_dir() {
-        return Err(input(
-            py,
-            format!(
-                "--out {}: is a directory (the result file is JSON, e.g. {}/result.json)",
-                out.display(),
-                out.display()
-            ),
-        ));
-    }
-    let mut tmp = out.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&tmp)
-        .map_err(|e| {
-            input(
-                py,
-                format!(
-                    "--out {}: cannot write {}: {e}",
-                    out.display(),
-                    tmp.display()
-                ),
-            )
-        })?;
-    let _ = std::fs::remove_file(&tmp);
-    Ok(())
+    tuner::cli::check_out(&out).map_err(|m| input(py, m))
 }
 
 /// The lock of a search's output (`<out>.lock`, as `tuner search` takes it): a

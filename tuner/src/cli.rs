@@ -399,8 +399,9 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
 
 /// Refuses an `--out` the result cannot be written to, before the search: a
 /// directory, a path in a missing or unwritable folder (tried by creating and removing
-/// the temporary file `<out>.tmp` the result is written through).
-fn check_out(out: &Path) -> Result<(), String> {
+/// the temporary file `<out>.tmp` the result is written through). The Python package's
+/// search checks its `--out` with it too.
+pub fn check_out(out: &Path) -> Result<(), String> {
     if out.is_dir() {
         return Err(format!(
             "--out {}: is a directory (the result file is JSON, e.g. {}/result.json)",
