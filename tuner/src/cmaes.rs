@@ -31,7 +31,7 @@
 //! - Flat fitness: when the best and the ⌈0.7λ⌉-th best fitness are equal, σ is multiplied
 //!   by exp(0.2 + c_σ/d_σ) (tutorial, appendix); more than [`Settings::tolflatfitness`]
 //!   such generations in a row stop the run.
-//! - The eigendecomposition of C (cyclic Jacobi, in this file) is redone after every
+//! - The eigendecomposition of C (nalgebra's `SymmetricEigen`) is redone after every
 //!   generation rather than lazily: for n ≤ ~20 it costs microseconds, and it keeps B and D
 //!   exactly in step with C.
 //! - **NaN fitness ranks as +∞** (worst; ties keep the order of `ask`), so a failed
@@ -72,9 +72,16 @@ mod tests;
 /// used elsewhere (start states, wind) gives independent numbers here.
 pub const RNG_STREAM: u64 = 0x0043_4D41_4553; // "CMAES" in ASCII
 
-/// At most this many Jacobi sweeps per eigendecomposition (convergence is quadratic:
-/// well-conditioned matrices need 5 to 10).
-const MAX_JACOBI_SWEEPS: usize = 60;
+/// The eigendecomposition CMA-ES's candidates depend on after its first generation,
+/// recorded in a checkpoint journal's header: a journal of another one (the tuner's own
+/// cyclic Jacobi solver, before nalgebra's `SymmetricEigen` replaced it, wrote none) is
+/// refused on resume, since its candidates cannot be proposed again bit for bit.
+pub const EIGENSOLVER: &str = "nalgebra-symmetric-eigen";
+
+/// At most this many QR iterations per eigendecomposition (nalgebra counts them over
+/// the whole decomposition; a symmetric tridiagonal matrix of order n needs about 2n:
+/// the limit only guards against a matrix it cannot decompose).
+const MAX_EIGEN_ITERATIONS: usize = 10_000;
 
 /// Longest fitness history kept for the stagnation test (tutorial, appendix).
 const MAX_STAGNATION_HISTORY: usize = 20_000;
@@ -797,7 +804,9 @@ impl State {
             self.flat_generations = 0;
         }
 
-        let (mut d2, b) = symmetric_eigen(&cov, n);
+        // No decomposition (a non-finite C): NaN eigenvalues, so the run is unsound.
+        let (mut d2, b) =
+            symmetric_eigen(&cov, n).unwrap_or_else(|| (vec![f64::NAN; n], identity(n)));
         let (_, d2_max) = min_max(&d2);
         for e in &mut d2 {
             // Roundoff can leave a tiny eigenvalue at or below zero; the condition test
@@ -1021,68 +1030,28 @@ fn median(values: &[f64]) -> f64 {
     }
 }
 
-/// Eigenvalues and eigenvectors of the symmetric n×n row-major `matrix` by cyclic Jacobi
-/// rotations: returns `(eigenvalues, b)` with eigenvector k in column k of the row-major
-/// `b`. An off-diagonal element is treated as zero once it is below ε √|a_pp a_qq|
-/// (Demmel and Veselić's criterion, which keeps small eigenvalues accurate to working
-/// precision relative to themselves). Deterministic: a fixed sweep order, no randomness.
-fn symmetric_eigen(matrix: &[f64], n: usize) -> (Vec<f64>, Vec<f64>) {
-    let mut a = matrix.to_vec();
-    let mut v = identity(n);
-    for _ in 0..MAX_JACOBI_SWEEPS {
-        let mut rotated = false;
-        for p in 0..n {
-            for q in (p + 1)..n {
-                let apq = a[p * n + q];
-                if apq == 0.0 {
-                    continue;
-                }
-                let app = a[p * n + p];
-                let aqq = a[q * n + q];
-                if apq.abs() <= f64::EPSILON * libm::sqrt(app.abs()) * libm::sqrt(aqq.abs()) {
-                    a[p * n + q] = 0.0;
-                    a[q * n + p] = 0.0;
-                    continue;
-                }
-                rotated = true;
-                // tan of the rotation angle that zeroes a_pq, the smaller root.
-                let theta = (aqq - app) / (2.0 * apq);
-                let t = if theta.abs() > 1e150 {
-                    0.5 / theta
-                } else {
-                    let sign = if theta < 0.0 { -1.0 } else { 1.0 };
-                    sign / (theta.abs() + libm::sqrt(theta * theta + 1.0))
-                };
-                let c = 1.0 / libm::sqrt(t * t + 1.0);
-                let s = t * c;
-                for k in 0..n {
-                    let akp = a[k * n + p];
-                    let akq = a[k * n + q];
-                    a[k * n + p] = c * akp - s * akq;
-                    a[k * n + q] = s * akp + c * akq;
-                }
-                for k in 0..n {
-                    let apk = a[p * n + k];
-                    let aqk = a[q * n + k];
-                    a[p * n + k] = c * apk - s * aqk;
-                    a[q * n + k] = s * apk + c * aqk;
-                }
-                a[p * n + q] = 0.0;
-                a[q * n + p] = 0.0;
-                for k in 0..n {
-                    let vkp = v[k * n + p];
-                    let vkq = v[k * n + q];
-                    v[k * n + p] = c * vkp - s * vkq;
-                    v[k * n + q] = s * vkp + c * vkq;
-                }
-            }
-        }
-        if !rotated {
-            break;
+/// Eigenvalues and eigenvectors of the symmetric n×n row-major `matrix`, by nalgebra's
+/// [`SymmetricEigen`](nalgebra::SymmetricEigen) (Householder tridiagonalization, then
+/// implicit symmetric QR with Wilkinson shifts, as LAPACK's `dsyev` and so numpy's
+/// `eigh` behind pycma): returns `(eigenvalues, b)` with eigenvector k in column k of the
+/// row-major `b`; `None` for a matrix with a NaN or an infinity (nalgebra would return
+/// NaNs or meaningless finite numbers for it) or if the iteration does not converge in
+/// [`MAX_EIGEN_ITERATIONS`]. Deterministic: no threads, no randomness, plain `f64`
+/// arithmetic.
+fn symmetric_eigen(matrix: &[f64], n: usize) -> Option<(Vec<f64>, Vec<f64>)> {
+    if !all_finite(matrix) {
+        return None;
+    }
+    let m = nalgebra::DMatrix::from_row_slice(n, n, matrix);
+    let e = nalgebra::SymmetricEigen::try_new(m, f64::EPSILON, MAX_EIGEN_ITERATIONS)?;
+    let values = e.eigenvalues.iter().copied().collect();
+    let mut b = vec![0.0; n * n];
+    for i in 0..n {
+        for k in 0..n {
+            b[i * n + k] = e.eigenvectors[(i, k)];
         }
     }
-    let eigenvalues = (0..n).map(|i| a[i * n + i]).collect();
-    (eigenvalues, v)
+    Some((values, b))
 }
 
 /// An `f64` that serializes finite values as numbers and non-finite ones as the strings

@@ -34,8 +34,10 @@
 //! `random`), `scenario` (`name`, `toml`: the scenario's canonical text, [`Task::to_toml`],
 //! which is the same for the same scenario however its file is written, and `fnv1a64`: that
 //! text's checksum), `plant`, `feature_names`, `starts`, `baseline` (the true weights,
-//! normalized, and their fitness) and `provenance` (the crate version, the git commit,
-//! the seed). Each **generation record** is `{"generation": k, "evaluations":
+//! normalized, and their fitness), `provenance` (the crate version, the git commit,
+//! the seed) and `eigensolver` ([`cmaes::EIGENSOLVER`]: the eigendecomposition CMA-ES's
+//! candidates depend on; a CMA-ES journal without it, written by a build with the tuner's
+//! own Jacobi solver, is refused on resume naming the field). Each **generation record** is `{"generation": k, "evaluations":
 //! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
 //! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
 //! checksum of the optimizer's state after it ([`Cmaes::state_digest`]; for random
@@ -64,7 +66,9 @@
 //! fails the checks above.
 //!
 //! An **old-format checkpoint** (v1: a line `ocd-mpc tuner checkpoint v1 fnv1a64=…`, then
-//! the whole result and optimizer as one JSON document) still resumes: its evaluations
+//! the whole result and optimizer as one JSON document) of a random search still
+//! resumes (one of CMA-ES is refused naming `result.method`: the builds that wrote v1
+//! decomposed with the Jacobi solver): its evaluations
 //! are replayed the same way, its stored optimizer state and best must be the ones they
 //! lead to (else the differing field is named), and on the first append it is rewritten
 //! as a journal. It records no scenario, so only its starts and baseline pin it (a
@@ -529,6 +533,10 @@ struct Header {
     starts: Vec<Vec<f32>>,
     baseline: Baseline,
     provenance: Provenance,
+    /// [`cmaes::EIGENSOLVER`] of the build that started the search (absent in journals
+    /// written before the tuner used nalgebra's eigensolver).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    eigensolver: Option<String>,
 }
 
 /// One generation's record.
@@ -1373,8 +1381,40 @@ impl Search {
         Ok(())
     }
 
+    /// Whether this search's candidates come from CMA-ES (the method, or a portfolio of
+    /// CMA-ES runs), and so depend on [`cmaes::EIGENSOLVER`].
+    fn uses_cmaes(&self) -> bool {
+        let s = &self.result.settings;
+        s.method == Method::Cmaes || s.strategy != Strategy::Single
+    }
+
+    /// Refuses to continue a CMA-ES search that `written_with` (a checkpoint's
+    /// eigensolver; `None`: the tuner's own Jacobi solver of the builds before) did not
+    /// decompose with this build's eigensolver: its candidates after the first
+    /// generation cannot be proposed again bit for bit.
+    fn check_eigensolver(&self, name: &str, written_with: Option<&str>) -> Result<(), String> {
+        if !self.uses_cmaes() || written_with == Some(cmaes::EIGENSOLVER) {
+            return Ok(());
+        }
+        Err(field(
+            name,
+            format!(
+                "the checkpoint's CMA-ES decomposed its covariance with {}, this build with \
+                 {} (nalgebra's SymmetricEigen): its candidates after the first generation \
+                 differ, so the search cannot be continued bit for bit; start it afresh with \
+                 --force (a random search's checkpoint still resumes)",
+                written_with.map_or_else(
+                    || "the tuner's own cyclic Jacobi solver (an older build)".to_owned(),
+                    |w| format!("{w:?}")
+                ),
+                cmaes::EIGENSOLVER
+            ),
+        ))
+    }
+
     /// Checks a journal's header against this fresh search of the same settings.
     fn check_header(&mut self, h: &Header) -> Result<(), String> {
+        self.check_eigensolver("eigensolver", h.eigensolver.as_deref())?;
         if h.scenario.fnv1a64 != format!("{:016x}", fnv1a64(h.scenario.toml.as_bytes())) {
             return Err(field(
                 "scenario.fnv1a64",
@@ -1422,6 +1462,8 @@ impl Search {
                 provenance: &r.provenance,
             },
         )?;
+        // Every v1 checkpoint was written before the eigensolver changed.
+        self.check_eigensolver("result.method", None)?;
         if r.scenario != self.result.scenario {
             return Err(field(
                 "result.scenario",
@@ -1699,6 +1741,7 @@ impl Search {
             starts: r.starts.clone(),
             baseline: r.baseline.clone(),
             provenance: r.provenance.clone(),
+            eigensolver: Some(cmaes::EIGENSOLVER.to_owned()),
         };
         let json = serde_json::to_string(&header)
             .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;

@@ -256,11 +256,11 @@ fn a_second_search_with_the_same_out_is_refused_naming_the_first() {
 }
 
 /// An old-format checkpoint (`ocd-mpc tuner checkpoint v1`, one JSON document, written
-/// by the tuner before the journal; killed before evaluation 28 of 85) still resumes, to
-/// exactly the uninterrupted result, for both methods.
+/// by the tuner before the journal; killed before evaluation 28 of 85) of a random search
+/// still resumes, to exactly the uninterrupted result.
 #[test]
 fn an_old_format_checkpoint_resumes_to_the_uninterrupted_result() {
-    for method in ["cmaes", "random"] {
+    for method in ["random"] {
         let d = dir(&format!("v1-{method}"));
         let args = [
             "--scenario",
@@ -289,6 +289,81 @@ fn an_old_format_checkpoint_resumes_to_the_uninterrupted_result() {
         resumed["provenance"]["git_commit"] = serde_json::Value::Null;
         expected["provenance"]["git_commit"] = serde_json::Value::Null;
         assert_eq!(resumed, expected, "{method}");
+        let _ = std::fs::remove_dir_all(&d);
+    }
+}
+
+/// An old-format CMA-ES checkpoint was written by a build whose CMA-ES decomposed its
+/// covariance with the tuner's own Jacobi solver: its candidates after the first
+/// generation are not this build's, so resuming it is refused naming why and what to do,
+/// before any replay (and nothing is written).
+#[test]
+fn an_old_format_cmaes_checkpoint_is_refused_naming_the_eigensolver() {
+    let d = dir("v1-eigen");
+    let out = d.join("r.json");
+    let data = format!(
+        "{}/tests/data/v1-finite-horizon-cmaes-85.checkpoint",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    std::fs::copy(&data, d.join("r.json.checkpoint")).expect("copy");
+    let args = ["--scenario", "finite-horizon", "--budget", "85"];
+    let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
+    let e = err(&o);
+    assert_eq!(o.status.code(), Some(1), "{e}");
+    assert!(
+        e.contains("result.method") && e.contains("Jacobi") && e.contains("--force"),
+        "{e}"
+    );
+    assert!(!out.exists());
+    // --force starts afresh, to the uninterrupted result.
+    let expected = reference(&d, &args);
+    std::fs::copy(&data, d.join("r.json.checkpoint")).expect("copy");
+    let o = tuner(&strs(&search_args(&args, &out, &["--force"])), None);
+    assert!(o.status.success(), "{}", err(&o));
+    assert_eq!(std::fs::read(&out).expect("result"), expected);
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+/// A journal written before the header named its eigensolver (a build with the Jacobi
+/// solver) is refused for a CMA-ES search naming the field, and still resumes for a
+/// random search, whose candidates do not depend on it.
+#[test]
+fn a_journal_without_an_eigensolver_is_refused_for_cmaes_only() {
+    for (method, refused) in [("cmaes", true), ("random", false)] {
+        let d = dir(&format!("no-eigen-{method}"));
+        let out = d.join("r.json");
+        let args = [
+            "--scenario",
+            "finite-horizon",
+            "--method",
+            method,
+            "--budget",
+            "85",
+        ];
+        let expected = reference(&d, &args);
+        let cp = d.join("r.json.checkpoint");
+        kill_in_phase(&search_args(&args, &out, &[]), &cp, "evaluations 19 to");
+        // The header without its `eigensolver`, with a valid checksum.
+        let text = std::fs::read_to_string(&cp).expect("journal");
+        let (first, rest) = text.split_once('\n').expect("header line");
+        let (tag, json) = first.split_once(" fnv1a64=").expect("tag");
+        let json = json.split_once(' ').expect("sum").1;
+        let mut h: serde_json::Value = serde_json::from_str(json).expect("header json");
+        assert_eq!(h["eigensolver"], tuner::cmaes::EIGENSOLVER);
+        h.as_object_mut().expect("object").remove("eigensolver");
+        let json = serde_json::to_string(&h).expect("json");
+        let sum = tuner::search::fnv1a64(json.as_bytes());
+        std::fs::write(&cp, format!("{tag} fnv1a64={sum:016x} {json}\n{rest}")).expect("write");
+        let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
+        let e = err(&o);
+        if refused {
+            assert_eq!(o.status.code(), Some(1), "{e}");
+            assert!(e.contains("`eigensolver`") && e.contains("Jacobi"), "{e}");
+            assert!(!out.exists());
+        } else {
+            assert!(o.status.success(), "{e}");
+            assert_eq!(std::fs::read(&out).expect("result"), expected);
+        }
         let _ = std::fs::remove_dir_all(&d);
     }
 }
@@ -324,7 +399,9 @@ fn a_hand_edited_old_checkpoint_is_refused_quickly_naming_the_field() {
                 v["optimizer"]["es"]["popsize"] = serde_json::json!(1_000_000_000_000u64);
                 v["optimizer"]["es"]["pending"] = serde_json::json!([]);
             }),
-            "popsize",
+            // Every v1 CMA-ES checkpoint is refused (its eigensolver) before its
+            // optimizer's state is used: quickly, whatever that state says.
+            "result.method",
         ),
         (
             "random",
@@ -335,12 +412,7 @@ fn a_hand_edited_old_checkpoint_is_refused_quickly_naming_the_field() {
             "words",
         ),
         (
-            "cmaes",
-            Box::new(|v| v["optimizer"]["es"]["sigma"] = serde_json::json!(0.5)),
-            "sigma",
-        ),
-        (
-            "cmaes",
+            "random",
             Box::new(|v| {
                 v["result"]["evaluations"][3]["weights"][0] = serde_json::json!(0.5);
             }),
@@ -354,7 +426,7 @@ fn a_hand_edited_old_checkpoint_is_refused_quickly_naming_the_field() {
             "evaluations[26]",
         ),
         (
-            "cmaes",
+            "random",
             Box::new(|v| {
                 let e = v["result"]["evaluations"].as_array_mut().expect("array");
                 let last = e[26].clone();
@@ -364,6 +436,11 @@ fn a_hand_edited_old_checkpoint_is_refused_quickly_naming_the_field() {
         ),
         (
             "cmaes",
+            Box::new(|v| v["result"]["baseline"]["fitness"] = serde_json::json!(0.1)),
+            "baseline",
+        ),
+        (
+            "random",
             Box::new(|v| v["result"]["baseline"]["fitness"] = serde_json::json!(0.1)),
             "baseline",
         ),

@@ -361,7 +361,31 @@ fn the_command_line_searches_and_bakes_the_plant() {
     // Bake: the output paths are required, and the header names the plant's features.
     assert_eq!(tuner(&["bake", &out]), ExitCode::FAILURE);
     let (rust, header) = (path("baked/reach.rs"), path("baked/reach.h"));
+    // The 10-evaluation search with the scenario's defaults is worse than the true
+    // weights held out (9.907 against 8.713): refused unless --allow-worse; the one with
+    // one start and sigma0 0.1 holds (7.716).
+    let held = |p: &str| {
+        let v = SearchResult::read(p.as_ref())
+            .expect("result")
+            .validation
+            .expect("validated");
+        v.best < v.true_weights
+    };
+    assert!(!held(&out) && held(&given));
     let code = tuner(&["bake", &out, "--rust", &rust, "--header", &header]);
+    assert_eq!(code, ExitCode::FAILURE);
+    assert!(!std::path::Path::new(&rust).exists());
+    let args = [
+        "bake",
+        &out,
+        "--rust",
+        &rust,
+        "--header",
+        &header,
+        "--allow-worse",
+    ];
+    assert_eq!(tuner(&args), ExitCode::SUCCESS);
+    let code = tuner(&["bake", &given, "--rust", &rust, "--header", &header]);
     assert_eq!(code, ExitCode::SUCCESS);
     let h = std::fs::read_to_string(&header).expect("header");
     assert!(h.contains("#define OCD_REACH_SPEED 1"), "{h}");

@@ -257,7 +257,7 @@ fn random_symmetric(n: usize, seed: u64) -> Vec<f64> {
 }
 
 fn check_eigensystem(a: &[f64], n: usize, tolerance: f64) {
-    let (d, b) = symmetric_eigen(a, n);
+    let (d, b) = symmetric_eigen(a, n).expect("converges");
     let scale = a.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for i in 0..n {
         for j in 0..n {
@@ -273,7 +273,7 @@ fn check_eigensystem(a: &[f64], n: usize, tolerance: f64) {
 }
 
 #[test]
-fn jacobi_eigensolver_decomposes_symmetric_matrices() {
+fn the_eigensolver_decomposes_symmetric_matrices() {
     for n in [1, 2, 3, 5, 10, 20] {
         for seed in 0..5 {
             check_eigensystem(&random_symmetric(n, seed), n, 1e-13);
@@ -285,17 +285,28 @@ fn jacobi_eigensolver_decomposes_symmetric_matrices() {
     for (i, v) in [3.0, 3.0, 1e-12, 7.0].iter().enumerate() {
         diag[i * n + i] = *v;
     }
-    let (d, _) = symmetric_eigen(&diag, n);
+    let (d, _) = symmetric_eigen(&diag, n).expect("converges");
     assert_eq!(d, vec![3.0, 3.0, 1e-12, 7.0]);
     check_eigensystem(&identity(6), 6, 0.0);
 }
 
 #[test]
-fn jacobi_keeps_small_eigenvalues_accurate_in_ill_conditioned_matrices() {
+fn a_non_finite_matrix_is_no_decomposition_and_ends_the_run() {
+    // nalgebra itself returns NaNs (or finite garbage) for these, never an error.
+    for bad in [f64::NAN, f64::INFINITY] {
+        let mut a = random_symmetric(5, 3);
+        a[1] = bad;
+        a[5] = bad;
+        assert!(symmetric_eigen(&a, 5).is_none(), "{bad}");
+    }
+}
+
+#[test]
+fn the_eigensolver_keeps_small_eigenvalues_accurate_in_ill_conditioned_matrices() {
     // Q diag(1, 1e-4, …, 1e-12) Qᵀ with Q a product of rotations: condition 1e12.
     let n = 7;
     let wanted: Vec<f64> = (0..n).map(|i| libm::pow(10.0, -2.0 * i as f64)).collect();
-    let (_, q) = symmetric_eigen(&random_symmetric(n, 42), n);
+    let (_, q) = symmetric_eigen(&random_symmetric(n, 42), n).expect("converges");
     let mut a = vec![0.0; n * n];
     for i in 0..n {
         for j in 0..n {
@@ -304,7 +315,7 @@ fn jacobi_keeps_small_eigenvalues_accurate_in_ill_conditioned_matrices() {
                 .sum();
         }
     }
-    let (mut d, _) = symmetric_eigen(&a, n);
+    let (mut d, _) = symmetric_eigen(&a, n).expect("converges");
     d.sort_by(|x, y| y.total_cmp(x));
     for (got, want) in d.iter().zip(&wanted) {
         assert!(
