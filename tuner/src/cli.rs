@@ -146,8 +146,10 @@ struct SearchArgs {
     /// A wall-clock budget in seconds for this invocation (a resumed search gets its
     /// own --time afresh): the search stops at the first generation boundary after it,
     /// but never before the paper's first 85 evaluations. The result records the
-    /// evaluations done (`run.evaluations`): `--budget` with that count repeats it bit
-    /// for bit. Implies --strategy bipop unless --strategy is given.
+    /// evaluations done (`run.evaluations`): `--budget` with that count (and the same
+    /// --strategy and --inits) repeats it bit for bit. Implies --strategy bipop unless
+    /// --strategy is given, and 8 training starts unless --inits (or --nominal-start)
+    /// is given: with one start the longer search overfits it.
     #[arg(long)]
     time: Option<f64>,
     /// How the evaluations are spent: `single` (one run of --method: the paper's
@@ -159,8 +161,9 @@ struct SearchArgs {
     /// wall time) to this file (.svg or .png); the result then records its trajectory.
     #[arg(long)]
     plot: Option<PathBuf>,
-    /// Start states per fitness evaluation, sampled from the scenario [default: the
-    /// scenario file's, else 1].
+    /// Start states per fitness evaluation, sampled from the scenario; the first is
+    /// `host-sim run --seed`'s [default: the scenario file's, else 1; with --time at
+    /// least 8].
     #[arg(long)]
     inits: Option<usize>,
     /// Use the scenario's nominal start instead of a sampled one (with --inits 1).
@@ -384,7 +387,13 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
         method,
         budget,
         strategy,
-        inits: args.inits.unwrap_or(defaults.inits),
+        inits: args
+            .inits
+            .unwrap_or(if args.time.is_some() && !args.nominal_start {
+                defaults.inits.max(crate::portfolio::TIME_STARTS)
+            } else {
+                defaults.inits
+            }),
         nominal_start: args.nominal_start,
         seed: args.seed,
         wind: args.wind,

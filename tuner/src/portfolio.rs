@@ -65,6 +65,14 @@ pub const MAX_POPSIZE: usize = 512;
 /// which costs about a thousand evaluations per restart.
 pub const NO_PROGRESS: f64 = 1e-3;
 
+/// The training starts of a `--time` search unless `--inits` is given (or the scenario
+/// asks for more): with one start, the longer search fits that start and loses on
+/// held-out ones. Measured at `--time 10`, seeds 1–3, reduction on 24 held-out starts
+/// with 1 / 4 / 8 / 16 training starts: `finite-horizon` 34–48 / 45–63 / 65–81 / 78–80 %,
+/// `replanning` 26–33 / 44–46 / 41–43 / 27–41 %, `local-opt` −2–16 / 11–19 / 11–19 /
+/// 12–17 %: eight is the best of the four over the three scenarios.
+pub const TIME_STARTS: usize = 8;
+
 /// The stream of the seed that the portfolio's own choices draw from ("PORT").
 pub const PORTFOLIO_STREAM: u64 = 0x504F_5254;
 

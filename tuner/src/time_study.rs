@@ -2,10 +2,11 @@
 //! paper's protocol (CMA-ES, 85 evaluations) beside the default `--time` portfolio
 //! ([`crate::portfolio::Strategy::Bipop`]) given about the evaluation count a
 //! `--time 10` search reached on the reference machine ([`FULL_EVALUATIONS`]), so that
-//! the table is the same numbers on every run, and the paper's random search (85
-//! evaluations); each method's reduction on the
-//! training start and on held-out starts, and a convergence plot per scenario. Only the
-//! wall-time column and the plots' wall-time panels vary from run to run.
+//! the table is the same numbers on every run, on `--time`'s
+//! [`TIME_STARTS`](crate::portfolio::TIME_STARTS) training starts, and the paper's
+//! random search (85 evaluations); each method's reduction on its training starts and
+//! on held-out starts, and a convergence plot per scenario. Only the wall-time column
+//! and the plots' wall-time panels vary from run to run.
 
 use crate::convergence_plot::{Figure, Line};
 use crate::portfolio::Strategy;
@@ -16,9 +17,9 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 /// The evaluations of the full study's portfolio: about what `tuner search --time 10`
-/// reached on the reference machine (2 cores shared with other builds: 2047–7714 by
-/// scenario; see the README's time-budget table).
-pub const FULL_EVALUATIONS: usize = 3000;
+/// (eight training starts) reached on the reference machine (2 cores shared with other
+/// builds: 418–1273 by scenario; see the README's time-budget table).
+pub const FULL_EVALUATIONS: usize = 1000;
 
 /// The quick study's (CI's) portfolio evaluations.
 pub const QUICK_EVALUATIONS: usize = 150;
@@ -96,6 +97,9 @@ pub fn run(
                 s.method = method;
                 s.strategy = strategy;
                 s.budget = if paper { 85 } else { evaluations };
+                if !paper {
+                    s.inits = crate::portfolio::TIME_STARTS;
+                }
                 let problem = Problem::new(&s).map_err(|e| e.to_string())?;
                 let clock = std::time::Instant::now();
                 let mut search =
@@ -141,26 +145,30 @@ pub fn markdown(studies: &[TimeBudget]) -> String {
         s,
         "Per scenario and trial (seeds 1–{}), the paper's CMA-ES (85 evaluations, σ0 = 0.05) \
          and random search (85 evaluations) beside the `tuner search --time` default \
-         portfolio (`--strategy bipop`: the same 85-evaluation CMA-ES first, then BIPOP \
-         restarts) given {} evaluations (about what `--time 10` reached on the reference \
-         machine; a fixed count keeps these numbers the same on every run). Reductions of the mean true cost against \
-         the true weights, mean ± standard error over the trials, on the training start and \
-         on {} held-out starts. The wall time varies from run to run (and with the machine's \
-         load); so do the wall-time panels of `convergence-<scenario>.svg`.\n",
+         portfolio (`--strategy bipop`: the 85-evaluation CMA-ES first, then BIPOP \
+         restarts, on `--time`'s {} training starts, the first of them the paper's) given {} \
+         evaluations (about what `--time 10` reached on the reference machine; a fixed \
+         count keeps these numbers the same on every run). Reductions of the mean true cost \
+         against the true weights, mean ± standard error over the trials, on each search's \
+         own training starts (one for the paper's searches: the training columns are not \
+         comparable across methods) and on the same {} held-out starts for all. The wall \
+         time varies from run to run (and with the machine's load); so do the wall-time \
+         panels of `convergence-<scenario>.svg`.\n",
         first.methods.first().map_or(0, Vec::len),
+        crate::portfolio::TIME_STARTS,
         first.evaluations,
         first.test_starts
     );
     let _ = writeln!(
         s,
-        "| scenario | method | evaluations | training reduction | held-out reduction | \
-         trials ≤ paper (training) | wall time per trial (varies) |"
+        "| scenario | method | training starts | evaluations | training reduction | \
+         held-out reduction | trials ≥ paper's CMA-ES held out | wall time per trial (varies) |"
     );
-    let _ = writeln!(s, "|---|---|---|---|---|---|---|");
+    let _ = writeln!(s, "|---|---|---|---|---|---|---|---|");
     for st in studies {
         let paper: Vec<f64> = st.methods[0]
             .iter()
-            .map(|t| t.result.best.as_ref().map_or(f64::NAN, |b| b.fitness))
+            .map(|t| reductions(&t.result).1)
             .collect();
         for ((label, ..), trials) in METHODS.iter().zip(&st.methods) {
             let (train, held): (Vec<f64>, Vec<f64>) =
@@ -168,13 +176,14 @@ pub fn markdown(studies: &[TimeBudget]) -> String {
             let not_worse = trials
                 .iter()
                 .zip(&paper)
-                .filter(|(t, p)| t.result.best.as_ref().is_some_and(|b| b.fitness <= **p))
+                .filter(|(t, p)| reductions(&t.result).1 >= **p)
                 .count();
+            let starts = trials.first().map_or(0, |t| t.result.starts.len());
             let evals = trials.first().map_or(0, |t| t.result.evaluations.len());
             let secs = trials.iter().map(|t| t.seconds).sum::<f64>() / trials.len().max(1) as f64;
             let _ = writeln!(
                 s,
-                "| {} | {label} | {evals} | {} | {} | {not_worse}/{} | {secs:.2} s |",
+                "| {} | {label} | {starts} | {evals} | {} | {} | {not_worse}/{} | {secs:.2} s |",
                 st.scenario,
                 cell(mean_se(&train)),
                 cell(mean_se(&held)),

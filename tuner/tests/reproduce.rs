@@ -102,8 +102,9 @@ fn a_tiny_reproduction_writes_every_section() {
     assert!(std::fs::read_to_string(dir.join("generalization.svg"))
         .expect("svg")
         .contains("<svg"));
-    // The time-budget study: the portfolio starts with the paper's search, so it is
-    // never worse on training; one convergence plot per scenario.
+    // The time-budget study: the portfolio runs the paper's protocol first, on
+    // --time's eight training starts (the first of them the paper's); one convergence
+    // plot per scenario.
     assert_eq!(report.time_budget.len(), 3);
     for st in &report.time_budget {
         let [paper, portfolio, random] = &st.methods[..] else {
@@ -113,9 +114,22 @@ fn a_tiny_reproduction_writes_every_section() {
             assert_eq!(p.result.evaluations.len(), 85);
             assert_eq!(q.result.evaluations.len(), 100);
             assert_eq!(r.result.evaluations.len(), 85);
-            assert_eq!(q.result.evaluations[..85], p.result.evaluations[..]);
-            let best = |t: &tuner::time_study::Trial| t.result.best.as_ref().expect("best").fitness;
-            assert!(best(q) <= best(p));
+            assert_eq!(q.result.starts.len(), tuner::portfolio::TIME_STARTS);
+            assert_eq!(
+                (p.result.starts.len(), &q.result.starts[0]),
+                (1, &p.result.starts[0])
+            );
+            let run = q.result.run.as_ref().expect("run");
+            assert_eq!(run.phases[0].kind, tuner::portfolio::PhaseKind::Paper);
+            assert_eq!(run.phases[0].evaluations, 85);
+            // The same seed stream: the same first generation of candidates.
+            let first = |t: &tuner::time_study::Trial| -> Vec<Vec<f64>> {
+                t.result.evaluations[..9]
+                    .iter()
+                    .map(|e| e.weights.clone())
+                    .collect()
+            };
+            assert_eq!(first(q), first(p));
             assert!(!q.result.trajectory.is_empty() && q.result.validation.is_some());
         }
         let svg = dir.join(format!("convergence-{}.svg", st.scenario));
@@ -123,7 +137,7 @@ fn a_tiny_reproduction_writes_every_section() {
         assert!(std::fs::read_to_string(&svg).expect("svg").contains("<svg"));
     }
     assert!(
-        md.contains("| finite-horizon | bipop portfolio | 100 |"),
+        md.contains("| finite-horizon | bipop portfolio | 8 | 100 |"),
         "{md}"
     );
     let _ = std::fs::remove_dir_all(&dir);

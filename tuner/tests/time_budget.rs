@@ -5,7 +5,7 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use tuner::portfolio::{PhaseKind, Strategy, PAPER_EVALUATIONS};
+use tuner::portfolio::{PhaseKind, Strategy, PAPER_EVALUATIONS, TIME_STARTS};
 use tuner::result::SearchResult;
 use tuner::search::{search, Method, Settings, KILL_AT_VAR};
 
@@ -133,6 +133,7 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
     assert_eq!(run.time_limit_seconds, Some(1.5));
     assert!(run.evaluations > PAPER_EVALUATIONS, "{}", run.evaluations);
     assert_eq!(t.settings.budget, 1_000_000);
+    assert_eq!(t.settings.inits, TIME_STARTS, "the default with --time");
     // The trajectory: one point per generation, the best never rising.
     assert_eq!(
         t.trajectory.last().map(|p| p.evaluations),
@@ -143,11 +144,14 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
         && w[1].evaluations > w[0].evaluations));
     let count = run.evaluations.to_string();
     let again = d.join("again.json");
+    let inits = TIME_STARTS.to_string();
     let budget = [
         "--budget",
         &count,
         "--strategy",
         "bipop",
+        "--inits",
+        &inits,
         "--out",
         s(&again),
     ];
@@ -179,6 +183,9 @@ fn a_timed_search_killed_and_resumed_is_its_evaluation_counts_search() {
         "finite-horizon",
         "--validate",
         "0",
+        // One start (not --time's 8), so the kill comes well inside the 3 s.
+        "--inits",
+        "1",
     ];
     let timed = [
         &args[..],
@@ -285,4 +292,44 @@ fn results_written_before_strategies_load_and_rewrite_unchanged() {
         assert!(r.run.is_none() && r.trajectory.is_empty());
         assert_eq!(r.to_json(), text, "{name}: no new keys for a plain search");
     }
+}
+
+/// `--time` trains on [`TIME_STARTS`] starts unless told otherwise: `--inits` and
+/// `--nominal-start` (one start) win, and the first start is always the paper's.
+#[test]
+fn a_timed_search_trains_on_eight_starts_unless_told_otherwise() {
+    let d = dir("starts");
+    let out = d.join("r.json");
+    let base = [
+        "search",
+        "--quiet",
+        "--scenario",
+        "finite-horizon",
+        "--validate",
+        "0",
+        "--time",
+        "0.01",
+        "--force",
+        "--out",
+        s(&out),
+    ];
+    let paper = search(settings("finite-horizon", 1, Strategy::Single, 85)).expect("paper");
+    for (extra, inits, nominal) in [
+        (&[][..], TIME_STARTS, false),
+        (&["--inits", "3"][..], 3, false),
+        (&["--nominal-start"][..], 1, true),
+    ] {
+        ok(&tuner(&[&base[..], extra].concat(), None));
+        let r = SearchResult::read(&out).expect("result");
+        assert_eq!(r.settings.inits, inits, "{extra:?}");
+        assert_eq!(r.settings.nominal_start, nominal, "{extra:?}");
+        assert_eq!(r.starts.len(), inits, "{extra:?}");
+        if !nominal {
+            assert_eq!(
+                r.starts[0], paper.starts[0],
+                "{extra:?}: the paper's start first"
+            );
+        }
+    }
+    let _ = std::fs::remove_dir_all(&d);
 }
