@@ -260,7 +260,8 @@ fn a_second_search_with_the_same_out_is_refused_naming_the_first() {
 /// still resumes, to exactly the uninterrupted result.
 #[test]
 fn an_old_format_checkpoint_resumes_to_the_uninterrupted_result() {
-    for method in ["random"] {
+    {
+        let method = "random";
         let d = dir(&format!("v1-{method}"));
         let args = [
             "--scenario",
