@@ -121,6 +121,10 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
         "2",
         "--validate",
         "3",
+        // One start (not --time's 8, tested below), so that 1.5 s buys well over 120
+        // evaluations on a loaded machine in a debug build.
+        "--inits",
+        "1",
     ];
     ok(&tuner(
         &[&args[..], &["--time", "1.5", "--out", s(&timed)]].concat(),
@@ -133,7 +137,6 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
     assert_eq!(run.time_limit_seconds, Some(1.5));
     assert!(run.evaluations > PAPER_EVALUATIONS, "{}", run.evaluations);
     assert_eq!(t.settings.budget, 1_000_000);
-    assert_eq!(t.settings.inits, TIME_STARTS, "the default with --time");
     // The trajectory: one point per generation, the best never rising.
     assert_eq!(
         t.trajectory.last().map(|p| p.evaluations),
@@ -144,14 +147,11 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
         && w[1].evaluations > w[0].evaluations));
     let count = run.evaluations.to_string();
     let again = d.join("again.json");
-    let inits = TIME_STARTS.to_string();
     let budget = [
         "--budget",
         &count,
         "--strategy",
         "bipop",
-        "--inits",
-        &inits,
         "--out",
         s(&again),
     ];
