@@ -390,7 +390,7 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
         inits: args
             .inits
             .unwrap_or(if args.time.is_some() && !args.nominal_start {
-                defaults.inits.max(crate::portfolio::TIME_STARTS)
+                crate::portfolio::time_starts(defaults.inits)
             } else {
                 defaults.inits
             }),

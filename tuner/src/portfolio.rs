@@ -73,6 +73,14 @@ pub const NO_PROGRESS: f64 = 1e-3;
 /// 12–17 %: eight is the best of the four over the three scenarios.
 pub const TIME_STARTS: usize = 8;
 
+/// The training starts of a `--time` search whose scenario asks for `scenario_inits`
+/// and which was given neither `--inits` nor `--nominal-start`: at least
+/// [`TIME_STARTS`]. `tuner search --time` and `reproduce`'s time-budget study both
+/// take it from here.
+pub fn time_starts(scenario_inits: usize) -> usize {
+    scenario_inits.max(TIME_STARTS)
+}
+
 /// The stream of the seed that the portfolio's own choices draw from ("PORT").
 pub const PORTFOLIO_STREAM: u64 = 0x504F_5254;
 

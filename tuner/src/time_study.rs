@@ -98,7 +98,7 @@ pub fn run(
                 s.strategy = strategy;
                 s.budget = if paper { 85 } else { evaluations };
                 if !paper {
-                    s.inits = crate::portfolio::TIME_STARTS;
+                    s.inits = crate::portfolio::time_starts(s.inits);
                 }
                 let problem = Problem::new(&s).map_err(|e| e.to_string())?;
                 let clock = std::time::Instant::now();
