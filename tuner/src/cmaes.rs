@@ -4,11 +4,13 @@
 //! # The algorithm
 //!
 //! The (μ/μ_w, λ)-CMA-ES of N. Hansen, "The CMA Evolution Strategy: A Tutorial"
-//! (arXiv:1604.00772), with pycma's positive recombination weights (no active, negative
-//! update): each generation samples λ candidates `x_k = m + σ B D z_k`, `z_k ~ N(0, I)`,
-//! ranks them, moves the mean to the weighted mean of the best μ = ⌊λ/2⌋, and adapts
-//! `C = B D² Bᵀ` by the rank-one (evolution path `p_c`, stalled by h_σ) and rank-μ updates
-//! and σ by cumulative step-size adaptation (path `p_σ`). Math names follow the tutorial
+//! (arXiv:1604.00772), with pycma's recombination weights and its default active
+//! covariance update: each generation samples λ candidates `x_k = m + σ B D z_k`,
+//! `z_k ~ N(0, I)`, ranks them, moves the mean to the weighted mean of the best
+//! μ = ⌊λ/2⌋, and adapts `C = B D² Bᵀ` by the rank-one (evolution path `p_c`, stalled by
+//! h_σ) and rank-μ updates — the best μ steps with positive weights, the other ones with
+//! negative weights ([`Settings::active`]) — and σ by cumulative step-size adaptation
+//! (path `p_σ`). Math names follow the tutorial
 //! throughout: `n`, `lambda`, `mu`, `weights`, `mueff`, `cc`, `cs` (c_σ), `c1`, `cmu`,
 //! `damps` (d_σ), `chi_n` (E‖N(0, I)‖), `pc`, `ps`, `b` (B), `d2` (the eigenvalues D²).
 //!
@@ -20,6 +22,11 @@
 //! - c_c = (4 + μ_eff/n) / (n + 4 + 2 μ_eff/n), c_1 = 2 / ((n + 1.3)² + μ_eff).
 //! - c_μ = min(1 − c_1, 2 (1/4 + μ_eff + 1/μ_eff − 2) / ((n + 2)² + μ_eff)): the tutorial's
 //!   α_μ = 2 form with the 1/4 offset that pycma (and the tutorial's later revisions) add.
+//! - Active update (tutorial, eqs. 46–53, in pycma's order): ranks i > μ get
+//!   w_i ∝ ln((λ+1)/2) − ln i (zero or negative), scaled to sum to
+//!   −min(1 + c_1/c_μ, (1 − c_1 − c_μ)/(n c_μ), 1 + 2 μ_eff⁻/(μ_eff + 2)),
+//!   μ_eff⁻ = (Σ w_i⁻)² / Σ (w_i⁻)²; in the rank-μ update each negative weight is
+//!   multiplied by n / (‖C^(−1/2) y_i‖ + 10⁻⁹)², and the decay of C sums all λ weights.
 //! - E‖N(0, I)‖ ≈ √n (1 − 1/(4n) + 1/(21n²)); h_σ = 1 iff
 //!   ‖p_σ‖ / √(1 − (1 − c_σ)^(2(g+1))) < (1.4 + 2/(n + 1)) E‖N(0, I)‖, g counting the
 //!   generations of the current run from 0.
@@ -78,6 +85,13 @@ pub const RNG_STREAM: u64 = 0x0043_4D41_4553; // "CMAES" in ASCII
 /// refused on resume, since its candidates cannot be proposed again bit for bit.
 pub const EIGENSOLVER: &str = "nalgebra-symmetric-eigen";
 
+/// The covariance update CMA-ES's candidates depend on after its first generation,
+/// recorded in a checkpoint journal's header beside [`EIGENSOLVER`]: `"active"`, the
+/// positive and the negative (active, [`Settings::active`]) rank-μ updates as pycma's
+/// defaults. Journals of the builds before it (positive updates only) have none and are
+/// refused on resume.
+pub const COVARIANCE_UPDATE: &str = "active";
+
 /// At most this many QR iterations per eigendecomposition (nalgebra counts them over
 /// the whole decomposition; a symmetric tridiagonal matrix of order n needs about 2n:
 /// the limit only guards against a matrix it cannot decompose).
@@ -132,13 +146,20 @@ pub struct Settings {
     /// Apply the tutorial's stagnation test (medians of the best and median fitness
     /// histories no longer improving).
     pub check_stagnation: bool,
+    /// The active covariance update (pycma's `CMA_active`, on by default): the worst
+    /// ⌈λ/2⌉ steps of a generation enter the rank-μ update with negative weights and
+    /// shrink C along their directions. Off, only the positive rank-one and rank-μ
+    /// updates adapt C. A state written by a build before this option had none, so a
+    /// missing field reads as off.
+    #[serde(default)]
+    pub active: bool,
 }
 
 impl Settings {
     /// pycma's defaults with initial step size `sigma0`: default population, no IPOP (but
     /// 9 restarts with factor 2 once [`Settings::ipop`] is set), no target or budget,
     /// tolfun 1e-11, tolfunhist 1e-12, tolx 1e-11, tolconditioncov 1e14, tolupsigma 1e20,
-    /// tolflatfitness 1, stagnation test on.
+    /// tolflatfitness 1, stagnation test on, active covariance update on.
     pub fn new(sigma0: f64) -> Self {
         Self {
             sigma0,
@@ -156,6 +177,7 @@ impl Settings {
             tolupsigma: 1e20,
             tolflatfitness: 1,
             check_stagnation: true,
+            active: true,
         }
     }
 
@@ -391,7 +413,10 @@ struct State {
 /// The strategy parameters for dimension `n` and population `lambda`.
 struct Parameters {
     mu: usize,
+    /// The recombination weights of the best μ (positive, sum 1).
     weights: Vec<f64>,
+    /// The weights of ranks μ+1…λ of the active update (zero or negative); empty without it.
+    negative_weights: Vec<f64>,
     mueff: f64,
     cc: f64,
     cs: f64,
@@ -402,13 +427,15 @@ struct Parameters {
 }
 
 impl Parameters {
-    fn new(n: usize, lambda: usize) -> Self {
+    fn new(n: usize, lambda: usize, active: bool) -> Self {
         let nf = n as f64;
         let mu = lambda / 2;
         let log_half = libm::log((lambda as f64 + 1.0) / 2.0);
-        let raw: Vec<f64> = (1..=mu).map(|i| log_half - libm::log(i as f64)).collect();
-        let total: f64 = raw.iter().sum();
-        let weights: Vec<f64> = raw.iter().map(|w| w / total).collect();
+        let raw: Vec<f64> = (1..=lambda)
+            .map(|i| log_half - libm::log(i as f64))
+            .collect();
+        let total: f64 = raw[..mu].iter().sum();
+        let weights: Vec<f64> = raw[..mu].iter().map(|w| w / total).collect();
         let mueff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
         let cs = (mueff + 2.0) / (nf + mueff + 5.0);
         let damps = 1.0 + 2.0 * (libm::sqrt((mueff - 1.0) / (nf + 1.0)) - 1.0).max(0.0) + cs;
@@ -417,9 +444,30 @@ impl Parameters {
         let cmu = (1.0 - c1)
             .min(2.0 * (0.25 + mueff + 1.0 / mueff - 2.0) / ((nf + 2.0) * (nf + 2.0) + mueff));
         let chi_n = libm::sqrt(nf) * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+        // Ranks μ+1…λ: the raw weights (zero or negative) scaled to sum to −α, with
+        // α = 1 + c_1/c_μ (no decay of C), then limited to (1 − c_1 − c_μ)/(n c_μ)
+        // (C stays positive definite) and to 1 + 2 μ_eff⁻/(μ_eff + 2), in pycma's order.
+        let negative_weights = if active && cmu > 0.0 {
+            let tail = &raw[mu..];
+            let sum: f64 = tail.iter().sum();
+            let squares: f64 = tail.iter().map(|w| w * w).sum();
+            if sum < 0.0 {
+                let mueff_minus = sum * sum / squares;
+                let alpha = (1.0 + c1 / cmu)
+                    .min((1.0 - c1 - cmu) / (cmu * nf))
+                    .min(1.0 + 2.0 * mueff_minus / (mueff + 2.0))
+                    .max(0.0);
+                tail.iter().map(|w| w / -sum * alpha).collect()
+            } else {
+                Vec::new()
+            }
+        } else {
+            Vec::new()
+        };
         Self {
             mu,
             weights,
+            negative_weights,
             mueff,
             cc,
             cs,
@@ -705,7 +753,7 @@ impl State {
     fn update(&mut self, fitness: &[f64]) {
         let n = self.n();
         let lambda = self.popsize;
-        let p = Parameters::new(n, lambda);
+        let p = Parameters::new(n, lambda, self.settings.active);
         let candidates = std::mem::take(&mut self.pending);
 
         // Rank: NaN as +inf; the sort is stable, so ties keep the order of `ask`.
@@ -728,9 +776,11 @@ impl State {
             }
         }
 
-        // Selection and recombination: y_i = (x_i:λ − m) / σ, ⟨y⟩_w = Σ w_i y_i:λ.
+        // Selection and recombination: y_i = (x_i:λ − m) / σ, ⟨y⟩_w = Σ w_i y_i:λ; the
+        // active update also needs the steps of ranks μ+1…λ.
         let sigma = self.sigma;
-        let ys: Vec<Vec<f64>> = order[..p.mu]
+        let ranked = p.mu + p.negative_weights.len();
+        let ys: Vec<Vec<f64>> = order[..ranked]
             .iter()
             .map(|&k| {
                 (0..n)
@@ -774,15 +824,31 @@ impl State {
             })
             .collect();
 
-        // C ← (1 + c_1 δ(h_σ) − c_1 − c_μ Σw) C + c_1 p_c p_cᵀ + c_μ Σ w_i y_i y_iᵀ.
+        // C ← (1 + c_1 δ(h_σ) − c_1 − c_μ Σw) C + c_1 p_c p_cᵀ + c_μ Σ w°_i y_i y_iᵀ, the
+        // sums over all ranked steps; w°_i = w_i for the best μ and, for the active
+        // update's negative weights, w_i n / (‖C^(−1/2) y_i‖ + 10⁻⁹)² with the C of this
+        // generation (pycma's form: a long bad step cannot shrink C more than a short one).
         let delta_h = if hsig { 0.0 } else { p.cc * (2.0 - p.cc) };
-        let weight_sum: f64 = p.weights.iter().sum();
+        let weight_sum: f64 =
+            p.weights.iter().sum::<f64>() + p.negative_weights.iter().sum::<f64>();
         let decay = 1.0 + p.c1 * delta_h - p.c1 - p.cmu * weight_sum;
+        let mut effective = p.weights.clone();
+        for (w, y) in p.negative_weights.iter().zip(&ys[p.mu..]) {
+            // ‖C^(−1/2) y‖ = ‖D^(−1) Bᵀ y‖, B orthogonal.
+            let norm = libm::sqrt(
+                (0..n)
+                    .map(|k| {
+                        let z = inv_d[k] * (0..n).map(|i| self.b[i * n + k] * y[i]).sum::<f64>();
+                        z * z
+                    })
+                    .sum::<f64>(),
+            );
+            effective.push(w * n as f64 / ((norm + 1e-9) * (norm + 1e-9)));
+        }
         let mut cov = vec![0.0; n * n];
         for i in 0..n {
             for j in i..n {
-                let rank_mu: f64 = p
-                    .weights
+                let rank_mu: f64 = effective
                     .iter()
                     .zip(&ys)
                     .map(|(w, y)| w * y[i] * y[j])

@@ -35,9 +35,11 @@
 //! which is the same for the same scenario however its file is written, and `fnv1a64`: that
 //! text's checksum), `plant`, `feature_names`, `starts`, `baseline` (the true weights,
 //! normalized, and their fitness), `provenance` (the crate version, the git commit,
-//! the seed) and `eigensolver` ([`cmaes::EIGENSOLVER`]: the eigendecomposition CMA-ES's
+//! the seed), `eigensolver` ([`cmaes::EIGENSOLVER`]: the eigendecomposition CMA-ES's
 //! candidates depend on; a CMA-ES journal without it, written by a build with the tuner's
-//! own Jacobi solver, is refused on resume naming the field). Each **generation record** is `{"generation": k, "evaluations":
+//! own Jacobi solver, is refused on resume naming the field) and `covariance_update`
+//! ([`cmaes::COVARIANCE_UPDATE`]; a CMA-ES journal without it, written by a build whose
+//! CMA-ES had no active update, is refused the same way). Each **generation record** is `{"generation": k, "evaluations":
 //! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
 //! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
 //! checksum of the optimizer's state after it ([`Cmaes::state_digest`]; for random
@@ -537,6 +539,10 @@ struct Header {
     /// written before the tuner used nalgebra's eigensolver).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     eigensolver: Option<String>,
+    /// [`cmaes::COVARIANCE_UPDATE`] of the build that started the search (absent in
+    /// journals written before CMA-ES had the active update).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    covariance_update: Option<String>,
 }
 
 /// One generation's record.
@@ -1412,9 +1418,33 @@ impl Search {
         ))
     }
 
+    /// Refuses to continue a CMA-ES search whose journal (its `covariance_update`;
+    /// `None`: a build before the active update) did not adapt the covariance as this
+    /// build does: its candidates after the first generation differ.
+    fn check_covariance_update(&self, written_with: Option<&str>) -> Result<(), String> {
+        if !self.uses_cmaes() || written_with == Some(cmaes::COVARIANCE_UPDATE) {
+            return Ok(());
+        }
+        Err(field(
+            "covariance_update",
+            format!(
+                "the checkpoint's CMA-ES adapted its covariance with {}, this build with \
+                 {:?} (pycma's default active update): its candidates after the first \
+                 generation differ, so the search cannot be continued bit for bit; start it \
+                 afresh with --force (a random search's checkpoint still resumes)",
+                written_with.map_or_else(
+                    || "the positive rank-one and rank-μ updates only (an older build)".to_owned(),
+                    |w| format!("{w:?}")
+                ),
+                cmaes::COVARIANCE_UPDATE
+            ),
+        ))
+    }
+
     /// Checks a journal's header against this fresh search of the same settings.
     fn check_header(&mut self, h: &Header) -> Result<(), String> {
         self.check_eigensolver("eigensolver", h.eigensolver.as_deref())?;
+        self.check_covariance_update(h.covariance_update.as_deref())?;
         if h.scenario.fnv1a64 != format!("{:016x}", fnv1a64(h.scenario.toml.as_bytes())) {
             return Err(field(
                 "scenario.fnv1a64",
@@ -1742,6 +1772,7 @@ impl Search {
             baseline: r.baseline.clone(),
             provenance: r.provenance.clone(),
             eigensolver: Some(cmaes::EIGENSOLVER.to_owned()),
+            covariance_update: Some(cmaes::COVARIANCE_UPDATE.to_owned()),
         };
         let json = serde_json::to_string(&header)
             .map_err(|e| Error::Checkpoint(PathBuf::new(), e.to_string()))?;

@@ -326,46 +326,59 @@ fn an_old_format_cmaes_checkpoint_is_refused_naming_the_eigensolver() {
 }
 
 /// A journal written before the header named its eigensolver (a build with the Jacobi
-/// solver) is refused for a CMA-ES search naming the field, and still resumes for a
-/// random search, whose candidates do not depend on it.
+/// solver) or its covariance update (a build without the active update) is refused for a
+/// CMA-ES search naming the field, and still resumes for a random search, whose
+/// candidates depend on neither.
 #[test]
-fn a_journal_without_an_eigensolver_is_refused_for_cmaes_only() {
-    for (method, refused) in [("cmaes", true), ("random", false)] {
-        let d = dir(&format!("no-eigen-{method}"));
-        let out = d.join("r.json");
-        let args = [
-            "--scenario",
-            "finite-horizon",
-            "--method",
-            method,
-            "--budget",
-            "85",
-        ];
-        let expected = reference(&d, &args);
-        let cp = d.join("r.json.checkpoint");
-        kill_in_phase(&search_args(&args, &out, &[]), &cp, "evaluations 19 to");
-        // The header without its `eigensolver`, with a valid checksum.
-        let text = std::fs::read_to_string(&cp).expect("journal");
-        let (first, rest) = text.split_once('\n').expect("header line");
-        let (tag, json) = first.split_once(" fnv1a64=").expect("tag");
-        let json = json.split_once(' ').expect("sum").1;
-        let mut h: serde_json::Value = serde_json::from_str(json).expect("header json");
-        assert_eq!(h["eigensolver"], tuner::cmaes::EIGENSOLVER);
-        h.as_object_mut().expect("object").remove("eigensolver");
-        let json = serde_json::to_string(&h).expect("json");
-        let sum = tuner::search::fnv1a64(json.as_bytes());
-        std::fs::write(&cp, format!("{tag} fnv1a64={sum:016x} {json}\n{rest}")).expect("write");
-        let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
-        let e = err(&o);
-        if refused {
-            assert_eq!(o.status.code(), Some(1), "{e}");
-            assert!(e.contains("`eigensolver`") && e.contains("Jacobi"), "{e}");
-            assert!(!out.exists());
-        } else {
-            assert!(o.status.success(), "{e}");
-            assert_eq!(std::fs::read(&out).expect("result"), expected);
+fn a_journal_without_the_cmaes_build_fields_is_refused_for_cmaes_only() {
+    for (removed, pinned, names) in [
+        ("eigensolver", tuner::cmaes::EIGENSOLVER, "Jacobi"),
+        (
+            "covariance_update",
+            tuner::cmaes::COVARIANCE_UPDATE,
+            "positive rank-one and rank-μ updates only",
+        ),
+    ] {
+        for (method, refused) in [("cmaes", true), ("random", false)] {
+            let d = dir(&format!("no-{removed}-{method}"));
+            let out = d.join("r.json");
+            let args = [
+                "--scenario",
+                "finite-horizon",
+                "--method",
+                method,
+                "--budget",
+                "85",
+            ];
+            let expected = reference(&d, &args);
+            let cp = d.join("r.json.checkpoint");
+            kill_in_phase(&search_args(&args, &out, &[]), &cp, "evaluations 19 to");
+            // The header without the field, with a valid checksum.
+            let text = std::fs::read_to_string(&cp).expect("journal");
+            let (first, rest) = text.split_once('\n').expect("header line");
+            let (tag, json) = first.split_once(" fnv1a64=").expect("tag");
+            let json = json.split_once(' ').expect("sum").1;
+            let mut h: serde_json::Value = serde_json::from_str(json).expect("header json");
+            assert_eq!(h[removed], pinned);
+            h.as_object_mut().expect("object").remove(removed);
+            let json = serde_json::to_string(&h).expect("json");
+            let sum = tuner::search::fnv1a64(json.as_bytes());
+            std::fs::write(&cp, format!("{tag} fnv1a64={sum:016x} {json}\n{rest}")).expect("write");
+            let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
+            let e = err(&o);
+            if refused {
+                assert_eq!(o.status.code(), Some(1), "{e}");
+                assert!(
+                    e.contains(&format!("`{removed}`")) && e.contains(names),
+                    "{e}"
+                );
+                assert!(!out.exists());
+            } else {
+                assert!(o.status.success(), "{e}");
+                assert_eq!(std::fs::read(&out).expect("result"), expected);
+            }
+            let _ = std::fs::remove_dir_all(&d);
         }
-        let _ = std::fs::remove_dir_all(&d);
     }
 }
 

@@ -35,8 +35,13 @@ fn evaluations_to_target(
     target: f64,
     seed: u64,
     budget: usize,
+    active: bool,
 ) -> Option<usize> {
-    let mut es = Cmaes::new(x0, &Settings::new(sigma0), seed);
+    let settings = Settings {
+        active,
+        ..Settings::new(sigma0)
+    };
+    let mut es = Cmaes::new(x0, &settings, seed);
     while es.evaluations() < budget {
         let xs = es.ask();
         let fs: Vec<f64> = xs.iter().map(|x| f(x)).collect();
@@ -67,61 +72,73 @@ struct Benchmark {
     n: usize,
     x0: f64,
     sigma0: f64,
-    /// The figure the median is held to.
+    /// The figure the median is held to with the active update (the default).
     reference: f64,
+    /// The figure the median is held to without it.
+    passive_reference: f64,
     /// Fewest runs out of `SEEDS` that must reach the target.
     min_successes: usize,
 }
 
 const SEEDS: u64 = 11;
 const TARGET: f64 = 1e-10;
-/// The median may differ from the reference by at most this fraction.
-const BAND: f64 = 0.35;
+/// The median may differ from the reference by at most this fraction: narrower than the
+/// active update's gain on the ellipsoid (pycma: 27 % fewer evaluations in 10-D), so the
+/// test tells the two updates apart. The runs are seeded, so the medians are fixed
+/// numbers (the widest gap measured is 7 %, Rosenbrock 5-D active).
+const BAND: f64 = 0.15;
 
-/// Runs a benchmark over `SEEDS` seeds; returns (median evaluations of the successful runs,
-/// successes) after asserting the success count and the band around the reference.
-fn run_benchmark(b: &Benchmark) -> (f64, usize) {
+/// Runs a benchmark over `SEEDS` seeds, with and without the active update; asserts the
+/// success count and the band around each reference.
+fn run_benchmark(b: &Benchmark) {
     let x0 = vec![b.x0; b.n];
-    let mut evals: Vec<usize> = (1..=SEEDS)
-        .filter_map(|seed| evaluations_to_target(b.f, &x0, b.sigma0, TARGET, seed, 100_000))
-        .collect();
-    let successes = evals.len();
-    assert!(
-        successes >= b.min_successes,
-        "{} {}-D: only {successes}/{SEEDS} runs reached {TARGET:e}",
-        b.name,
-        b.n
-    );
-    let med = median_usize(&mut evals);
-    eprintln!(
-        "{} {}-D from {}·1, sigma0 {}: median {med} evaluations to f < {TARGET:e} ({successes}/{SEEDS} runs), reference {}",
-        b.name, b.n, b.x0, b.sigma0, b.reference
-    );
-    assert!(
-        (med / b.reference - 1.0).abs() <= BAND,
-        "{} {}-D: median {med} evaluations, reference {} (band ±{}%)",
-        b.name,
-        b.n,
-        b.reference,
-        BAND * 100.0
-    );
-    (med, successes)
+    for (active, reference) in [(true, b.reference), (false, b.passive_reference)] {
+        let mut evals: Vec<usize> = (1..=SEEDS)
+            .filter_map(|seed| {
+                evaluations_to_target(b.f, &x0, b.sigma0, TARGET, seed, 100_000, active)
+            })
+            .collect();
+        let successes = evals.len();
+        let update = if active { "active" } else { "passive" };
+        assert!(
+            successes >= b.min_successes,
+            "{} {}-D ({update}): only {successes}/{SEEDS} runs reached {TARGET:e}",
+            b.name,
+            b.n
+        );
+        let med = median_usize(&mut evals);
+        eprintln!(
+            "{} {}-D from {}·1, sigma0 {}, {update}: median {med} evaluations to f < {TARGET:e} ({successes}/{SEEDS} runs), reference {reference}",
+            b.name, b.n, b.x0, b.sigma0
+        );
+        assert!(
+            (med / reference - 1.0).abs() <= BAND,
+            "{} {}-D ({update}): median {med} evaluations, reference {reference} (band ±{}%)",
+            b.name,
+            b.n,
+            BAND * 100.0
+        );
+    }
 }
 
-// Reference figures. "pycma 4.6.0" marks medians of 51 runs (seeds 1..=51) of
-// `cma.CMAEvolutionStrategy(n * [x0], sigma0, {'ftarget': 1e-10, 'CMA_active': False})`
-// measured while writing this module, i.e. pycma with the same positive-weights update
-// as here (its c_σ and d_σ are the newer Akimoto–Hansen defaults, slightly different from
-// the tutorial's). Published single runs from pycma's own documentation agree:
+// Reference figures: medians of 51 runs (seeds 1..=51) of pycma 4.6.0,
+// `cma.CMAEvolutionStrategy(n * [x0], sigma0, {'CMA_active': a})` to f < 1e-10, measured by
+// `scripts/pycma_benchmarks.py`: `reference` with its default `CMA_active` on (as our
+// `Settings::new`), `passive_reference` with it off (pycma's c_σ and d_σ are the newer
+// Akimoto–Hansen defaults, slightly different from the tutorial's). Where a published
+// single run exists, it stands for pycma's figure and the comment gives pycma's:
 //
-// - ellipsoid 10-D, x0 = 0.5·1, σ0 = 0.3: the docstring of `cma.purecma.fmin` shows
-//   f = 5.3e-10 after 6000 and 3.3e-13 after 6510 evaluations (≈ 6100 to 1e-10);
+// - ellipsoid 10-D, x0 = 0.5·1, σ0 = 0.3: the docstring of `cma.purecma.fmin` (no active
+//   update) shows f = 5.3e-10 after 6000 and 3.3e-13 after 6510 evaluations (≈ 6100 to
+//   1e-10);
 // - Rosenbrock 10-D, x0 = 0.1·1, σ0 = 0.5: the docstring of `cma.fmin` in cma.py 0.9.52
 //   (2011, (5_w,10)-CMA-ES without the active update) shows f = 6.9e-11 after 6000;
 // - Rosenbrock 8-D, x0 = 0, σ0 = 0.5: pycma's README example (cma 1.x, active CMA) shows
 //   f = 2.4e-4 after 3000 and 1.3e-11 after 4000 evaluations (≈ 3950 to 1e-10).
-// - sphere 10-D: no published count was found; the 1.3k–1.6k commonly quoted agrees with
-//   pycma 4.6.0's 1520 (and 1550 with active CMA).
+// - sphere 10-D: no published count was found; the 1.3k–1.6k commonly quoted agrees.
+//
+// The active update matters most on the ellipsoid (pycma: 5670 → 4120 evaluations in
+// 10-D; ours: the test prints its medians).
 
 #[test]
 fn sphere_matches_published_evaluation_counts() {
@@ -132,7 +149,8 @@ fn sphere_matches_published_evaluation_counts() {
             n: 5,
             x0: 0.5,
             sigma0: 0.3,
-            reference: 760.0, // pycma 4.6.0
+            reference: 736.0,
+            passive_reference: 760.0,
             min_successes: 11,
         },
         Benchmark {
@@ -141,7 +159,8 @@ fn sphere_matches_published_evaluation_counts() {
             n: 10,
             x0: 0.5,
             sigma0: 0.3,
-            reference: 1520.0, // pycma 4.6.0
+            reference: 1550.0,
+            passive_reference: 1520.0,
             min_successes: 11,
         },
     ] {
@@ -158,7 +177,8 @@ fn ellipsoid_matches_published_evaluation_counts() {
             n: 5,
             x0: 0.5,
             sigma0: 0.3,
-            reference: 2048.0, // pycma 4.6.0
+            reference: 1536.0,
+            passive_reference: 2048.0,
             min_successes: 11,
         },
         Benchmark {
@@ -167,7 +187,8 @@ fn ellipsoid_matches_published_evaluation_counts() {
             n: 10,
             x0: 0.5,
             sigma0: 0.3,
-            reference: 6100.0, // purecma docstring (pycma 4.6.0: 5670)
+            reference: 4120.0,
+            passive_reference: 6100.0, // purecma docstring (pycma 4.6.0: 5670)
             min_successes: 11,
         },
     ] {
@@ -187,7 +208,8 @@ fn rosenbrock_matches_published_evaluation_counts() {
             n: 5,
             x0: 0.1,
             sigma0: 0.5,
-            reference: 2096.0, // pycma 4.6.0
+            reference: 1792.0,
+            passive_reference: 2096.0,
             min_successes: 8,
         },
         Benchmark {
@@ -196,7 +218,8 @@ fn rosenbrock_matches_published_evaluation_counts() {
             n: 8,
             x0: 0.0,
             sigma0: 0.5,
-            reference: 3950.0, // pycma README (pycma 4.6.0: 4350)
+            reference: 3870.0, // pycma README, active CMA: 3950
+            passive_reference: 4350.0,
             min_successes: 8,
         },
         Benchmark {
@@ -205,7 +228,8 @@ fn rosenbrock_matches_published_evaluation_counts() {
             n: 10,
             x0: 0.1,
             sigma0: 0.5,
-            reference: 6000.0, // cma.py 0.9.52 docstring (pycma 4.6.0: 5960)
+            reference: 5350.0,
+            passive_reference: 6000.0, // cma.py 0.9.52 docstring (pycma 4.6.0: 5960)
             min_successes: 8,
         },
     ] {
@@ -215,7 +239,7 @@ fn rosenbrock_matches_published_evaluation_counts() {
 
 #[test]
 fn strategy_parameters_follow_the_tutorial() {
-    let p = Parameters::new(10, default_popsize(10));
+    let p = Parameters::new(10, default_popsize(10), true);
     assert_eq!(default_popsize(10), 10);
     assert_eq!(default_popsize(5), 8);
     assert_eq!(default_popsize(1), 4);
@@ -237,9 +261,69 @@ fn strategy_parameters_follow_the_tutorial() {
     assert!(p.cmu > 0.0 && p.cmu < 1.0 - p.c1);
     assert!((p.chi_n - 3.0847).abs() < 1e-3, "{}", p.chi_n);
     // Large populations: d_σ grows, c_μ is capped by 1 − c_1.
-    let big = Parameters::new(2, 400);
+    let big = Parameters::new(2, 400, true);
     assert!(big.damps > 1.0 + big.cs);
     assert!(big.cmu <= 1.0 - big.c1);
+}
+
+#[test]
+fn active_weights_are_pycmas() {
+    // `cma.CMAEvolutionStrategy(n * [0.], 0.3).sp.weights` of pycma 4.6.0, n = 10 (λ = 10)
+    // and n = 7 (λ = 9, the car's: the middle rank's weight is zero).
+    let pycma: [(usize, &[f64]); 2] = [
+        (
+            10,
+            &[
+                0.456_272_646_903_405_97,
+                0.270_753_097_001_785_2,
+                0.162_231_117_158_669_78,
+                0.085_233_547_100_164_48,
+                0.025_509_591_835_974_777,
+                -0.080_012_607_580_872_24,
+                -0.221_764_160_999_146_53,
+                -0.344_554_941_784_820_93,
+                -0.452_864_086_378_421_96,
+                -0.549_749_917_697_385_3,
+            ],
+        ),
+        (
+            7,
+            &[
+                0.493_738_377_484_340_96,
+                0.281_096_832_480_643_3,
+                0.156_709_502_558_070_04,
+                0.068_455_287_476_945_7,
+                0.0,
+                -0.209_337_148_439_378_15,
+                -0.386_329_185_543_9,
+                -0.539_646_661_824_266,
+                -0.674_882_260_139_750_2,
+            ],
+        ),
+    ];
+    for (n, want) in pycma {
+        let p = Parameters::new(n, default_popsize(n), true);
+        let ours: Vec<f64> = p
+            .weights
+            .iter()
+            .chain(&p.negative_weights)
+            .copied()
+            .collect();
+        assert_eq!(ours.len(), want.len());
+        for (o, w) in ours.iter().zip(want) {
+            assert!(
+                (o - w).abs() < 1e-12,
+                "n = {n}: {ours:?} against pycma's {want:?}"
+            );
+        }
+        // The negative weights sum to −(1 + c_1/c_μ): no decay of C (pycma's first rule).
+        let sum: f64 = ours.iter().sum();
+        assert!((sum + p.c1 / p.cmu).abs() < 1e-12, "{sum}");
+        // Without the active update there are none.
+        assert!(Parameters::new(n, default_popsize(n), false)
+            .negative_weights
+            .is_empty());
+    }
 }
 
 /// A reproducible symmetric test matrix M Λ Mᵀ with a random orthogonal-ish M.
