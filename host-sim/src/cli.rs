@@ -553,7 +553,7 @@ fn sayer(args: &RunArgs) -> impl Fn(String) -> Result<(), String> {
 /// feature count and the `f32` range.
 fn task_weights(task: &dyn Task, spec: &str) -> Result<(Vec<f64>, String), String> {
     let (w, name) = if spec == "true" {
-        (task.true_weights(), "true cost".to_owned())
+        (task.true_weights(), "true weights".to_owned())
     } else if let Some(w) = task.named_weights(spec) {
         (w, format!("{spec} weights"))
     } else if spec.ends_with(".json") {
@@ -610,7 +610,7 @@ fn run_task(task: &dyn Task, args: &RunArgs, plan: &RunPlan) -> Result<(), CliEr
     if let Some(path) = &args.plot {
         let mut panels: Vec<(&str, &TaskRollout)> = vec![(plan.weights_name.as_str(), &rollout)];
         if let Some(b) = &baseline {
-            panels.insert(0, ("true cost", b));
+            panels.insert(0, ("true weights", b));
         }
         crate::series::draw_task(task, &panels, path).map_err(|e| e.to_string())?;
         say(format!("wrote {}\n", path.display()))?;
@@ -805,7 +805,7 @@ fn run_command(
             panels.insert(
                 0,
                 crate::plot::Panel {
-                    title: "true cost".into(),
+                    title: "true weights".into(),
                     rollout: b,
                     wind: wind.as_deref(),
                 },

@@ -34,7 +34,7 @@ mod tests;
 /// One panel of a figure: a rollout and the name of the weights it ran with.
 #[derive(Clone, Debug)]
 pub struct Panel<'a> {
-    /// The name of the weights (`"true cost"`, `"paper surrogate"`, ...); the panel's
+    /// The name of the weights (`"true weights"`, `"paper weights"`, ...); the panel's
     /// title states it together with the rollout's true cost.
     pub title: String,
     /// The rollout, recorded (`Run::record`), of the figure's scenario.

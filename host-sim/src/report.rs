@@ -43,7 +43,7 @@ impl WeightSpec {
     /// reports.
     pub fn resolve(&self, scenario: &Scenario) -> Result<(Vec<f64>, String), String> {
         let (w, name) = match self {
-            WeightSpec::True => (scenario.true_weights.clone(), "true cost".to_owned()),
+            WeightSpec::True => (scenario.true_weights.clone(), "true weights".to_owned()),
             WeightSpec::Paper => (
                 scenario
                     .paper_weights
