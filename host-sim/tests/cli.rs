@@ -179,8 +179,14 @@ fn json_to_stdout_stays_json_with_a_plot_and_a_comparison() {
     assert!(err.contains("wrote") && err.contains("true cost"), "{err}");
     // The baseline's panel is named for its weights, not "true cost: true cost …".
     let svg = std::fs::read_to_string(&plot).expect("the plot");
-    assert!(svg.contains("true weights"), "no panel names the true weights");
-    assert!(!svg.contains("true cost  \u{2014}  true cost"), "a title says true cost twice");
+    assert!(
+        svg.contains("true weights"),
+        "no panel names the true weights"
+    );
+    assert!(
+        !svg.contains("true cost  \u{2014}  true cost"),
+        "a title says true cost twice"
+    );
 }
 
 #[test]
