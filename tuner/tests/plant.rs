@@ -316,9 +316,12 @@ fn the_command_line_searches_and_bakes_the_plant() {
         args.extend(extra);
         tuner(&args)
     };
-    // The scenario file's search defaults, unless given.
+    // The scenario file's search defaults, unless given (seed 2: see the bake below).
     let out = path("defaults.json");
-    assert_eq!(search(&["--scenario", "reach"], &out), ExitCode::SUCCESS);
+    assert_eq!(
+        search(&["--scenario", "reach", "--seed", "2"], &out),
+        ExitCode::SUCCESS
+    );
     let r = SearchResult::read(out.as_ref()).expect("result");
     assert_eq!((r.settings.inits, r.settings.sigma0), (2, 0.2));
     assert_eq!((r.plant.as_str(), r.starts.len()), ("point-mass", 2));
@@ -361,9 +364,9 @@ fn the_command_line_searches_and_bakes_the_plant() {
     // Bake: the output paths are required, and the header names the plant's features.
     assert_eq!(tuner(&["bake", &out]), ExitCode::FAILURE);
     let (rust, header) = (path("baked/reach.rs"), path("baked/reach.h"));
-    // The 10-evaluation search with the scenario's defaults is worse than the true
-    // weights held out (9.907 against 8.713): refused unless --allow-worse; the one with
-    // one start and sigma0 0.1 holds (7.716).
+    // The 10-evaluation search of seed 2 with the scenario's defaults is worse than the
+    // true weights held out (10.299 against 8.713): refused unless --allow-worse; the one
+    // of seed 1 with one start and sigma0 0.1 holds (6.608).
     let held = |p: &str| {
         let v = SearchResult::read(p.as_ref())
             .expect("result")
