@@ -484,6 +484,15 @@ pub fn default_popsize(n: usize) -> usize {
     4 + libm::floor(3.0 * libm::log(n.max(1) as f64)) as usize
 }
 
+/// Bᵀ v for the row-major n × n matrix `b` (n = `v.len()`), each entry summed over the
+/// rows in order.
+fn transpose_times(b: &[f64], v: &[f64]) -> Vec<f64> {
+    let n = v.len();
+    (0..n)
+        .map(|k| (0..n).map(|i| b[i * n + k] * v[i]).sum())
+        .collect()
+}
+
 fn identity(n: usize) -> Vec<f64> {
     let mut m = vec![0.0; n * n];
     for i in 0..n {
@@ -797,9 +806,7 @@ impl State {
         let mean: Vec<f64> = (0..n).map(|i| self.mean[i] + sigma * yw[i]).collect();
 
         // Step-size path: p_σ ← (1 − c_σ) p_σ + √(c_σ (2 − c_σ) μ_eff) C^(−1/2) ⟨y⟩_w.
-        let bt_yw: Vec<f64> = (0..n)
-            .map(|k| (0..n).map(|i| self.b[i * n + k] * yw[i]).sum())
-            .collect();
+        let bt_yw = transpose_times(&self.b, &yw);
         let inv_d: Vec<f64> = self.d2.iter().map(|&e| 1.0 / libm::sqrt(e)).collect();
         let cs_factor = libm::sqrt(p.cs * (2.0 - p.cs) * p.mueff);
         let ps: Vec<f64> = (0..n)
@@ -835,12 +842,11 @@ impl State {
         let mut effective = p.weights.clone();
         for (w, y) in p.negative_weights.iter().zip(&ys[p.mu..]) {
             // ‖C^(−1/2) y‖ = ‖D^(−1) Bᵀ y‖, B orthogonal.
+            let bt_y = transpose_times(&self.b, y);
             let norm = libm::sqrt(
-                (0..n)
-                    .map(|k| {
-                        let z = inv_d[k] * (0..n).map(|i| self.b[i * n + k] * y[i]).sum::<f64>();
-                        z * z
-                    })
+                bt_y.iter()
+                    .zip(&inv_d)
+                    .map(|(v, d)| (d * v) * (d * v))
                     .sum::<f64>(),
             );
             effective.push(w * n as f64 / ((norm + 1e-9) * (norm + 1e-9)));

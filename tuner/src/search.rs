@@ -545,6 +545,34 @@ struct Header {
     covariance_update: Option<String>,
 }
 
+/// A part of CMA-ES a checkpoint's candidates depend on, as a journal header records it.
+struct CmaesPart {
+    /// This build's value of the header field.
+    ours: &'static str,
+    /// What the part does to the covariance ("decomposed", "adapted").
+    verb: &'static str,
+    /// What builds that wrote no such field had.
+    older: &'static str,
+    /// What this build's value is.
+    ours_is: &'static str,
+}
+
+/// The eigendecomposition ([`cmaes::EIGENSOLVER`]); every v1 checkpoint predates it.
+const EIGENSOLVER: CmaesPart = CmaesPart {
+    ours: cmaes::EIGENSOLVER,
+    verb: "decomposed",
+    older: "the tuner's own cyclic Jacobi solver (an older build)",
+    ours_is: "nalgebra's SymmetricEigen",
+};
+
+/// The covariance update ([`cmaes::COVARIANCE_UPDATE`]).
+const COVARIANCE_UPDATE: CmaesPart = CmaesPart {
+    ours: cmaes::COVARIANCE_UPDATE,
+    verb: "adapted",
+    older: "the positive rank-one and rank-μ updates only (an older build)",
+    ours_is: "pycma's default active update",
+};
+
 /// One generation's record.
 #[derive(Clone, Debug, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -1388,63 +1416,48 @@ impl Search {
     }
 
     /// Whether this search's candidates come from CMA-ES (the method, or a portfolio of
-    /// CMA-ES runs), and so depend on [`cmaes::EIGENSOLVER`].
+    /// CMA-ES runs), and so depend on [`cmaes::EIGENSOLVER`] and [`cmaes::COVARIANCE_UPDATE`].
     fn uses_cmaes(&self) -> bool {
         let s = &self.result.settings;
         s.method == Method::Cmaes || s.strategy != Strategy::Single
     }
 
-    /// Refuses to continue a CMA-ES search that `written_with` (a checkpoint's
-    /// eigensolver; `None`: the tuner's own Jacobi solver of the builds before) did not
-    /// decompose with this build's eigensolver: its candidates after the first
+    /// Refuses to continue a CMA-ES search whose checkpoint was written (`written_with`,
+    /// the value of its field `name`; `None`: an older build, which wrote none) with
+    /// another `part` of CMA-ES than this build's: its candidates after the first
     /// generation cannot be proposed again bit for bit.
-    fn check_eigensolver(&self, name: &str, written_with: Option<&str>) -> Result<(), String> {
-        if !self.uses_cmaes() || written_with == Some(cmaes::EIGENSOLVER) {
+    fn check_cmaes_part(
+        &self,
+        name: &str,
+        written_with: Option<&str>,
+        part: &CmaesPart,
+    ) -> Result<(), String> {
+        if !self.uses_cmaes() || written_with == Some(part.ours) {
             return Ok(());
         }
         Err(field(
             name,
             format!(
-                "the checkpoint's CMA-ES decomposed its covariance with {}, this build with \
-                 {} (nalgebra's SymmetricEigen): its candidates after the first generation \
-                 differ, so the search cannot be continued bit for bit; start it afresh with \
-                 --force (a random search's checkpoint still resumes)",
-                written_with.map_or_else(
-                    || "the tuner's own cyclic Jacobi solver (an older build)".to_owned(),
-                    |w| format!("{w:?}")
-                ),
-                cmaes::EIGENSOLVER
-            ),
-        ))
-    }
-
-    /// Refuses to continue a CMA-ES search whose journal (its `covariance_update`;
-    /// `None`: a build before the active update) did not adapt the covariance as this
-    /// build does: its candidates after the first generation differ.
-    fn check_covariance_update(&self, written_with: Option<&str>) -> Result<(), String> {
-        if !self.uses_cmaes() || written_with == Some(cmaes::COVARIANCE_UPDATE) {
-            return Ok(());
-        }
-        Err(field(
-            "covariance_update",
-            format!(
-                "the checkpoint's CMA-ES adapted its covariance with {}, this build with \
-                 {:?} (pycma's default active update): its candidates after the first \
-                 generation differ, so the search cannot be continued bit for bit; start it \
-                 afresh with --force (a random search's checkpoint still resumes)",
-                written_with.map_or_else(
-                    || "the positive rank-one and rank-μ updates only (an older build)".to_owned(),
-                    |w| format!("{w:?}")
-                ),
-                cmaes::COVARIANCE_UPDATE
+                "the checkpoint's CMA-ES {} its covariance with {}, this build with {:?} \
+                 ({}): its candidates after the first generation differ, so the search \
+                 cannot be continued bit for bit; start it afresh with --force (a random \
+                 search's checkpoint still resumes)",
+                part.verb,
+                written_with.map_or_else(|| part.older.to_owned(), |w| format!("{w:?}")),
+                part.ours,
+                part.ours_is,
             ),
         ))
     }
 
     /// Checks a journal's header against this fresh search of the same settings.
     fn check_header(&mut self, h: &Header) -> Result<(), String> {
-        self.check_eigensolver("eigensolver", h.eigensolver.as_deref())?;
-        self.check_covariance_update(h.covariance_update.as_deref())?;
+        self.check_cmaes_part("eigensolver", h.eigensolver.as_deref(), &EIGENSOLVER)?;
+        self.check_cmaes_part(
+            "covariance_update",
+            h.covariance_update.as_deref(),
+            &COVARIANCE_UPDATE,
+        )?;
         if h.scenario.fnv1a64 != format!("{:016x}", fnv1a64(h.scenario.toml.as_bytes())) {
             return Err(field(
                 "scenario.fnv1a64",
@@ -1493,7 +1506,7 @@ impl Search {
             },
         )?;
         // Every v1 checkpoint was written before the eigensolver changed.
-        self.check_eigensolver("result.method", None)?;
+        self.check_cmaes_part("result.method", None, &EIGENSOLVER)?;
         if r.scenario != self.result.scenario {
             return Err(field(
                 "result.scenario",

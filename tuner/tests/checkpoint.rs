@@ -66,6 +66,19 @@ fn search_args(args: &[&str], out: &Path, extra: &[&str]) -> Vec<String> {
 }
 
 /// The uninterrupted result of `args`, written to `<dir>/reference.json`.
+/// The paper's protocol on `finite-horizon` (85 evaluations) with `method`, as search
+/// arguments.
+fn paper_protocol(method: &str) -> [&str; 6] {
+    [
+        "--scenario",
+        "finite-horizon",
+        "--method",
+        method,
+        "--budget",
+        "85",
+    ]
+}
+
 fn reference(d: &Path, args: &[&str]) -> Vec<u8> {
     let out = d.join("reference.json");
     let o = tuner(&strs(&search_args(args, &out, &[])), None);
@@ -263,14 +276,7 @@ fn an_old_format_checkpoint_resumes_to_the_uninterrupted_result() {
     {
         let method = "random";
         let d = dir(&format!("v1-{method}"));
-        let args = [
-            "--scenario",
-            "finite-horizon",
-            "--method",
-            method,
-            "--budget",
-            "85",
-        ];
+        let args = paper_protocol(method);
         let expected = reference(&d, &args);
         let out = d.join("r.json");
         let data = format!(
@@ -342,14 +348,7 @@ fn a_journal_without_the_cmaes_build_fields_is_refused_for_cmaes_only() {
         for (method, refused) in [("cmaes", true), ("random", false)] {
             let d = dir(&format!("no-{removed}-{method}"));
             let out = d.join("r.json");
-            let args = [
-                "--scenario",
-                "finite-horizon",
-                "--method",
-                method,
-                "--budget",
-                "85",
-            ];
+            let args = paper_protocol(method);
             let expected = reference(&d, &args);
             let cp = d.join("r.json.checkpoint");
             kill_in_phase(&search_args(&args, &out, &[]), &cp, "evaluations 19 to");
@@ -472,14 +471,7 @@ fn a_hand_edited_old_checkpoint_is_refused_quickly_naming_the_field() {
             edited_v1(method, edit.as_ref()),
         )
         .expect("write");
-        let args = [
-            "--scenario",
-            "finite-horizon",
-            "--method",
-            method,
-            "--budget",
-            "85",
-        ];
+        let args = paper_protocol(method);
         let start = Instant::now();
         let o = tuner(&strs(&search_args(&args, &out, &["--resume"])), None);
         let e = err(&o);
