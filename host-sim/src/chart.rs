@@ -227,9 +227,68 @@ pub fn legend_row<DB: DrawingBackend>(
     Ok(x)
 }
 
+/// One `<text>` element of an SVG this workspace drew: what a reader of the picture sees.
+#[derive(Clone, Debug, PartialEq)]
+pub struct SvgText {
+    /// Its `y` attribute (pixels from the top; NaN if it has none).
+    pub y: f64,
+    /// Its `font-size` attribute (the em in pixels; NaN if it has none).
+    pub size: f64,
+    /// Its content, trimmed, with the five XML entities decoded.
+    pub text: String,
+}
+
+/// Every `<text>` of an SVG written by plotters' SVG backend (one element per text, the
+/// attributes on its opening tag), in document order: how the tests of host-sim's and
+/// the tuner's pictures read back what a plot says, at what height and size.
+pub fn svg_texts(svg: &str) -> Vec<SvgText> {
+    let attr = |tag: &str, name: &str| -> f64 {
+        tag.split(&format!(" {name}=\""))
+            .nth(1)
+            .and_then(|r| r.split('"').next())
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(f64::NAN)
+    };
+    svg.split("<text")
+        .skip(1)
+        .filter_map(|rest| {
+            let (tag, body) = rest.split_once('>')?;
+            let text = body
+                .split("</text>")
+                .next()?
+                .trim()
+                .replace("&apos;", "'")
+                .replace("&quot;", "\"")
+                .replace("&lt;", "<")
+                .replace("&gt;", ">")
+                .replace("&amp;", "&");
+            Some(SvgText {
+                y: attr(tag, "y"),
+                size: attr(tag, "font-size"),
+                text,
+            })
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn svg_texts_read_position_size_and_decoded_content() {
+        let svg = concat!(
+            r##"<svg><text x="3" y="20.5" font-size="12.9" fill="#000">"##,
+            " a &lt; b &amp; &quot;c&apos; </text><rect/>",
+            r#"<text x="1">no y</text></svg>"#
+        );
+        let t = svg_texts(svg);
+        assert_eq!(t.len(), 2);
+        assert_eq!((t[0].y, t[0].size), (20.5, 12.9));
+        assert_eq!(t[0].text, "a < b & \"c'");
+        assert!(t[1].y.is_nan() && t[1].size.is_nan());
+        assert_eq!(t[1].text, "no y");
+    }
 
     #[test]
     fn font_sizes_are_even_whole_pixels() {

@@ -404,21 +404,8 @@ mod tests {
 
     /// Every `<text>` of an SVG as `(y, size, content)`.
     fn texts(svg: &str) -> Vec<(f64, f64, String)> {
-        let attr = |tag: &str, name: &str| -> f64 {
-            tag.split(&format!(" {name}=\""))
-                .nth(1)
-                .and_then(|r| r.split('"').next())
-                .and_then(|v| v.parse().ok())
-                .unwrap_or(f64::NAN)
-        };
-        svg.split("<text")
-            .skip(1)
-            .filter_map(|rest| {
-                let (tag, body) = rest.split_once('>')?;
-                let body = body.split("</text>").next()?.trim().to_owned();
-                Some((attr(tag, "y"), attr(tag, "font-size"), body))
-            })
-            .collect()
+        let texts = crate::chart::svg_texts(svg).into_iter();
+        texts.map(|t| (t.y, t.size, t.text)).collect()
     }
 
     #[test]

@@ -291,7 +291,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             };
             // The scenario, then the folder: neither a bad scenario nor a bad --out is
             // found after the searches, and a bad scenario leaves no folder behind.
-            registry
+            let task = registry
                 .load(&scenario)
                 .map_err(|e| format!("scenario: {e}"))?;
             crate::outputs::prepare_dir(&out, "tuner study", crate::outputs::STUDY_MARKER)?;
@@ -301,13 +301,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 plan.trials * methods.len() * plan.budget,
                 "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} evaluations",
             ));
-            let st = crate::study::run_with_progress(
-                registry,
-                &scenario,
-                &plan,
-                &methods,
-                &mut progress,
-            );
+            let st = crate::study::run_task(task, &scenario, &plan, &methods, &mut progress);
             progress.0.finish_and_clear();
             let st = st?;
             let files = crate::study::write(&st, &out)?;

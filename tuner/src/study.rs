@@ -228,13 +228,27 @@ pub fn run_with_progress(
     methods: &[Method],
     progress: &mut dyn Progress,
 ) -> Result<Study, String> {
+    let task: Arc<dyn Task> = registry
+        .load(scenario)
+        .map_err(|e| format!("scenario: {e}"))?;
+    run_task(task, scenario, plan, methods, progress)
+}
+
+/// [`run_with_progress`] of a task already loaded from `scenario` (the name or file the
+/// result files record), so that a caller which checked the scenario before doing
+/// anything else (`tuner study`) studies the task it checked, not a second reading of
+/// the file.
+pub fn run_task(
+    task: Arc<dyn Task>,
+    scenario: &str,
+    plan: &StudyPlan,
+    methods: &[Method],
+    progress: &mut dyn Progress,
+) -> Result<Study, String> {
     if plan.trials == 0 || plan.budget == 0 || methods.is_empty() {
         return Err("a study needs at least one trial, one evaluation and one method".into());
     }
     let clock = std::time::Instant::now();
-    let task: Arc<dyn Task> = registry
-        .load(scenario)
-        .map_err(|e| format!("scenario: {e}"))?;
     let settings_for = |method: Method, seed: u64| {
         let mut s = Settings::for_task(scenario, task.as_ref());
         s.method = method;

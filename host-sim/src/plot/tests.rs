@@ -376,13 +376,8 @@ fn font_sizes(svg: &str) -> Vec<f64> {
 
 /// The contents of every text element of an SVG.
 fn texts(svg: &str) -> Vec<String> {
-    svg.split("<text")
-        .skip(1)
-        .filter_map(|rest| {
-            let body = rest.split_once('>')?.1;
-            Some(body.split("</text>").next()?.trim().to_owned())
-        })
-        .collect()
+    let texts = crate::chart::svg_texts(svg).into_iter();
+    texts.map(|t| t.text).collect()
 }
 
 /// Whether a text shows a whole number with a decimal point (`1.0`, `20.0`).
