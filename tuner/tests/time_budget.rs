@@ -108,6 +108,26 @@ fn same_search(a: &SearchResult, b: &SearchResult) {
     assert_eq!(ra.evaluations, rb.evaluations);
 }
 
+/// Runs `args` again with `--budget` the evaluation count `timed` reached (and its
+/// `bipop` strategy) into `dir`/again.json, checks it is `timed`'s search bit for bit,
+/// and returns it.
+fn repeat_by_count(args: &[&str], timed: &SearchResult, dir: &Path) -> SearchResult {
+    let count = timed.run.as_ref().expect("run").evaluations.to_string();
+    let again = dir.join("again.json");
+    let budget = [
+        "--budget",
+        &count,
+        "--strategy",
+        "bipop",
+        "--out",
+        s(&again),
+    ];
+    ok(&tuner(&[args, &budget[..]].concat(), None));
+    let a = SearchResult::read(&again).expect("result");
+    same_search(timed, &a);
+    a
+}
+
 #[test]
 fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count() {
     let d = dir("repeat");
@@ -145,19 +165,7 @@ fn a_search_stopped_by_the_clock_is_repeated_bit_for_bit_by_its_evaluation_count
     assert!(t.trajectory.windows(2).all(|w| w[1].best <= w[0].best
         && w[1].seconds >= w[0].seconds
         && w[1].evaluations > w[0].evaluations));
-    let count = run.evaluations.to_string();
-    let again = d.join("again.json");
-    let budget = [
-        "--budget",
-        &count,
-        "--strategy",
-        "bipop",
-        "--out",
-        s(&again),
-    ];
-    ok(&tuner(&[&args[..], &budget[..]].concat(), None));
-    let a = SearchResult::read(&again).expect("result");
-    same_search(&t, &a);
+    let a = repeat_by_count(&args, &t, &d);
     assert_eq!(a.run.as_ref().expect("run").stopped_by, "budget");
     assert!(a.trajectory.is_empty(), "no clock, no wall times");
     // --time with --budget: the budget comes first here.
@@ -209,18 +217,7 @@ fn a_timed_search_killed_and_resumed_is_its_evaluation_counts_search() {
     assert_eq!(run.stopped_by, "time");
     // The trajectory spans both invocations: the first one's generations from the journal.
     assert!(r.trajectory.len() > 20, "{}", r.trajectory.len());
-    let count = run.evaluations.to_string();
-    let again = d.join("again.json");
-    let budget = [
-        "--budget",
-        &count,
-        "--strategy",
-        "bipop",
-        "--out",
-        s(&again),
-    ];
-    ok(&tuner(&[&args[..], &budget[..]].concat(), None));
-    same_search(&r, &SearchResult::read(&again).expect("result"));
+    repeat_by_count(&args, &r, &d);
     let _ = std::fs::remove_dir_all(&d);
 }
 
