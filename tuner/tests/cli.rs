@@ -317,34 +317,27 @@ fn assert_every_phase(phases: &[String], generations: usize, partial: bool) {
     assert_eq!(result_write, 2 * generations + 1, "{phases:#?}");
 }
 
+/// Kills a finite-horizon search of `method` at every point, for the paper's 85
+/// evaluations (10 generations, the last a partial one of 4) and for 81 (9 whole ones).
+fn kill_both_budgets(method: &str) {
+    let scenario = ["--scenario", "finite-horizon", "--method", method];
+    for (budget, generations, partial) in [("85", 10, true), ("81", 9, false)] {
+        let phases = kill_at_every_point(
+            &format!("points-{method}-{budget}"),
+            &[&scenario[..], &["--budget", budget][..]].concat(),
+        );
+        assert_every_phase(&phases, generations, partial);
+    }
+}
+
 #[test]
 fn cmaes_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted_result() {
-    let scenario = ["--scenario", "finite-horizon", "--method", "cmaes"];
-    let phases = kill_at_every_point(
-        "points-cmaes-85",
-        &[&scenario[..], &["--budget", "85"][..]].concat(),
-    );
-    assert_every_phase(&phases, 10, true);
-    let phases = kill_at_every_point(
-        "points-cmaes-81",
-        &[&scenario[..], &["--budget", "81"][..]].concat(),
-    );
-    assert_every_phase(&phases, 9, false);
+    kill_both_budgets("cmaes");
 }
 
 #[test]
 fn random_search_killed_with_sigkill_at_every_point_resumes_to_the_uninterrupted_result() {
-    let scenario = ["--scenario", "finite-horizon", "--method", "random"];
-    let phases = kill_at_every_point(
-        "points-random-85",
-        &[&scenario[..], &["--budget", "85"][..]].concat(),
-    );
-    assert_every_phase(&phases, 10, true);
-    let phases = kill_at_every_point(
-        "points-random-81",
-        &[&scenario[..], &["--budget", "81"][..]].concat(),
-    );
-    assert_every_phase(&phases, 9, false);
+    kill_both_budgets("random");
 }
 
 /// The bipop portfolio (issue 12, item 3): 10 generations of the paper phase (the last
