@@ -65,7 +65,6 @@ fn search_args(args: &[&str], out: &Path, extra: &[&str]) -> Vec<String> {
         .collect()
 }
 
-/// The uninterrupted result of `args`, written to `<dir>/reference.json`.
 /// The paper's protocol on `finite-horizon` (85 evaluations) with `method`, as search
 /// arguments.
 fn paper_protocol(method: &str) -> [&str; 6] {
@@ -79,6 +78,7 @@ fn paper_protocol(method: &str) -> [&str; 6] {
     ]
 }
 
+/// The uninterrupted result of `args`, written to `<dir>/reference.json`.
 fn reference(d: &Path, args: &[&str]) -> Vec<u8> {
     let out = d.join("reference.json");
     let o = tuner(&strs(&search_args(args, &out, &[])), None);
