@@ -18,6 +18,7 @@ from . import (
     InputError,
     OutputLock,
     Search,
+    SettingsError,
     check_out,
     checkpoint_path,
     read_result,
@@ -95,6 +96,12 @@ def search(args: argparse.Namespace) -> int:
                 "pass --resume to continue it, or --force to discard it and start afresh"
             )
         s = Search(args.scenario, **settings)
+    if args.validate > 0:
+        # Before the search, as `tuner search` does: a check that cannot be held out.
+        try:
+            s.held_out(args.validate)
+        except SettingsError as e:
+            raise InputError(str(e)) from None
     client, cluster = connect(args.dask)
     try:
         ev = DaskEvaluator(client, s.scenario_toml, s.starts, s.wind_seeds, s.math, chunk=args.chunk)

@@ -1369,7 +1369,7 @@ impl Search {
 
     /// The held-out starts of `--validate n` and their wind seeds: `(n×S array, seeds)`.
     fn held_out<'py>(&self, py: Python<'py>, n: usize) -> PyResult<StartsAndWinds<'py>> {
-        let (starts, winds) = self.held_out_starts(n);
+        let (starts, winds) = self.held_out_starts(py, n)?;
         Ok((f32_matrix(py, &starts)?, winds))
     }
 
@@ -1435,7 +1435,7 @@ impl Search {
                     }
                     let f = means(&c.concat(), validate);
                     Validation {
-                        starts: self.held_out_starts(validate).0,
+                        starts: self.held_out_starts(py, validate)?.0,
                         true_weights: f[0],
                         best: f[1],
                     }
@@ -1446,18 +1446,22 @@ impl Search {
     }
 }
 
+/// Held-out starts and their wind seeds.
+type HeldOut = (Vec<Vec<f32>>, Vec<Option<u64>>);
+
 impl Search {
     /// The held-out starts of `n` and their wind seeds, as [`tuner::search::validate`]
-    /// draws them.
-    fn held_out_starts(&self, n: usize) -> (Vec<Vec<f32>>, Vec<Option<u64>>) {
+    /// draws them; a `SettingsError` if one of them is a training start
+    /// ([`tuner::search::check_held_out`]).
+    fn held_out_starts(&self, py: Python<'_>, n: usize) -> PyResult<HeldOut> {
         let p = self.search.problem();
         let wind = self.search.result().settings.wind;
-        let starts = tuner::study::test_starts(p.task.as_ref(), n);
+        let starts = ts::check_held_out(p, n).map_err(|e| search_err(py, e))?;
         let winds = tuner::reproduce::test_seeds(n)
             .into_iter()
             .map(|s| wind.then_some(s))
             .collect();
-        (starts, winds)
+        Ok((starts, winds))
     }
 }
 

@@ -145,3 +145,9 @@ def test_bad_arguments_are_refused_before_the_cluster(tmp_path):
     assert code == 1 and "pass --resume to continue it" in err
     code, _, err = finish(py_search("--dask", "local:0", "--out", tmp_path / "q.json", "--scenario", "replanning"))
     assert code == 2 and "local:N needs N" in err
+    # The held-out stream's own seed trains on the held-out starts: refused before the
+    # cluster starts (as `tuner search` does), nothing written.
+    code, _, err = finish(py_search("--dask", "local:2", "--out", tmp_path / "h.json", "--scenario",
+                                    "replanning", "--seed", 32343))
+    assert code == 2 and "is held-out start" in err and "--validate 0" in err, err
+    assert not (tmp_path / "h.json").exists() and not (tmp_path / "h.json.checkpoint").exists()

@@ -198,6 +198,19 @@ def test_search_in_python_is_tuner_search(cartpole_tuner, tmp_path):
     assert without_provenance(s.result(validate=3)) == without_provenance(r)
 
 
+def test_a_held_out_check_on_the_training_starts_is_refused():
+    # Seed 32343 draws the held-out stream: its training starts are the held-out ones.
+    s = o.Search("replanning", seed=32343, budget=3, inits=2)
+    with pytest.raises(o.SettingsError, match="training start 0 is held-out start 0"):
+        s.held_out(4)
+    s.run()
+    with pytest.raises(o.SettingsError, match="--validate 0"):
+        s.result(validate=4)
+    assert "validation" not in s.result(validate=0)
+    t = o.Search("replanning", seed=32344, budget=3, inits=2)
+    assert t.held_out(4)[0].shape[0] == 4
+
+
 def test_result_files_read_and_write_through_the_tuners_types(tuner, tmp_path):
     path = tmp_path / "r.json"
     cli_search(tuner, path, "--scenario", "finite-horizon", "--budget", "9", "--validate", "2")

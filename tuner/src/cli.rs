@@ -200,7 +200,8 @@ struct SearchArgs {
     force: bool,
     /// Held-out starts to check the result on (never the training ones): the true
     /// weights and the best weights' mean true cost on them go into the result file
-    /// (`validation`) and the summary; 0 skips the check.
+    /// (`validation`) and the summary; 0 skips the check. The held-out starts are seed
+    /// 32343's start stream, so that seed with a check is refused before the search.
     #[arg(long, default_value_t = 24)]
     validate: usize,
     /// No progress bar (the summary is still printed).
@@ -457,6 +458,11 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         }
     }
     let (settings, problem) = settings(registry, &args)?;
+    if args.validate > 0 {
+        // Before the search: a check that cannot be held out refuses now, not after it.
+        crate::search::check_held_out(&problem, args.validate)
+            .map_err(|e| CliError::Usage(e.to_string()))?;
+    }
     // The held-out check reuses the loaded task (the search takes the problem).
     let held_out = problem.clone();
     if to_stdout {

@@ -2038,6 +2038,27 @@ impl Search {
     }
 }
 
+/// The `n` held-out starts of `problem`'s task, or an error if one of them is one of
+/// its training starts: the check would then not be held out. The held-out stream is
+/// the start stream of seed [`crate::reproduce::TEST_SEED`], so `--seed 32343` trains on
+/// exactly the held-out starts; any other seed's starts are distinct draws. The CLI
+/// checks this before the search, so that no search is run for a check that cannot be
+/// made.
+pub fn check_held_out(problem: &Problem, n: usize) -> Result<Vec<Vec<f32>>, Error> {
+    let starts = crate::study::test_starts(problem.task.as_ref(), n);
+    for (j, train) in problem.starts.iter().enumerate() {
+        if let Some(k) = starts.iter().position(|h| h == train) {
+            return Err(Error::Settings(format!(
+                "--validate {n}: training start {j} is held-out start {k} (seed {} draws \
+                 the held-out starts), so the check would not be held out: choose another \
+                 --seed, or --validate 0",
+                crate::reproduce::TEST_SEED
+            )));
+        }
+    }
+    Ok(starts)
+}
+
 /// The held-out check of `result` (`tuner search --validate n`): the true weights and
 /// the best weights on `n` starts of the task drawn from the
 /// [`crate::reproduce::TEST_SEED`] stream, which no training seed uses (with wind, each
@@ -2057,8 +2078,8 @@ pub fn validate(
             "--validate needs at least one held-out start".into(),
         ));
     }
+    let starts = check_held_out(problem, n)?;
     let seeds = crate::reproduce::test_seeds(n);
-    let starts = crate::study::test_starts(problem.task.as_ref(), n);
     let winds = seeds
         .iter()
         .map(|s| result.settings.wind.then_some(*s))

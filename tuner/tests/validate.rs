@@ -75,6 +75,81 @@ fn the_held_out_check_uses_starts_no_training_seed_draws_and_their_costs() {
 }
 
 #[test]
+fn the_held_out_seed_as_training_seed_is_refused_before_the_search() {
+    // `--seed 32343` draws the training starts from the held-out stream itself.
+    let settings = Settings {
+        budget: 3,
+        inits: 2,
+        seed: tuner::reproduce::TEST_SEED,
+        ..Settings::paper("replanning")
+    };
+    let problem = Problem::with_registry(&Registry::car(), &settings).unwrap();
+    let r = search(settings).unwrap();
+    let e = validate(&problem, &r, 4).unwrap_err().to_string();
+    assert!(e.contains("training start 0 is held-out start 0"), "{e}");
+    // One held-out start more than the training ones still overlaps; a seed next to
+    // it does not.
+    assert!(tuner::search::check_held_out(&problem, 1).is_err());
+    let other = Problem::with_registry(
+        &Registry::car(),
+        &Settings {
+            inits: 24,
+            seed: tuner::reproduce::TEST_SEED + 1,
+            ..Settings::paper("replanning")
+        },
+    )
+    .unwrap();
+    assert_eq!(tuner::search::check_held_out(&other, 24).unwrap().len(), 24);
+
+    // The command line refuses before searching: no result, no checkpoint, no lock.
+    let d = dir("heldseed");
+    let out = d.join("r.json");
+    let seed = tuner::reproduce::TEST_SEED.to_string();
+    let args = |validate: &'static str| {
+        let v: Vec<String> = [
+            "search",
+            "--scenario",
+            "replanning",
+            "--seed",
+            &seed,
+            "--inits",
+            "2",
+            "--budget",
+            "3",
+            "--quiet",
+            "--validate",
+            validate,
+            "--out",
+            s(&out),
+        ]
+        .iter()
+        .map(|a| a.to_string())
+        .collect();
+        v
+    };
+    let run = |a: Vec<String>| {
+        let a: Vec<&str> = a.iter().map(String::as_str).collect();
+        tuner(&a)
+    };
+    let o = run(args("24"));
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("is held-out start") && err.contains("--validate 0"),
+        "{err}"
+    );
+    assert!(
+        std::fs::read_dir(&d).unwrap().next().is_none(),
+        "a refused search left files"
+    );
+    // The user who means to train on those starts says so.
+    let o = run(args("0"));
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(SearchResult::read(&out).unwrap().validation.is_none());
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
 fn search_records_the_held_out_check_and_bake_refuses_a_worse_result() {
     let d = dir("bake");
     let out = d.join("r.json");
