@@ -1,12 +1,19 @@
 //! The committed header `include/ocd_mpc.h` is what `build.rs` generates with cbindgen,
 //! byte for byte, and it compiles cleanly as C99, C11 and C++ (`-Wall -Wextra -Werror
 //! -pedantic`).
-#![allow(clippy::unwrap_used, clippy::expect_used, clippy::panic)]
+#![allow(
+    clippy::unwrap_used,
+    clippy::expect_used,
+    clippy::panic,
+    clippy::indexing_slicing
+)]
 
 use std::env;
-use std::io::Write;
 use std::path::Path;
-use std::process::{Command, Stdio};
+
+// Only its syntax check is used here.
+#[allow(dead_code)]
+mod support;
 
 /// What `build.rs` generated in this build.
 const GENERATED: &str = include_str!(concat!(env!("OUT_DIR"), "/ocd_mpc.h"));
@@ -40,28 +47,7 @@ fn compile(compiler: &str, args: &[&str]) {
             if (ocd_l3n1_init(&planner, sizeof planner, 1.0f) != OCD_OK) return 1;\n\
             return ocd_status_str(OCD_OK) == 0 || w[0] != 5.0f || u.acc != 0.0f;\n\
         }\n";
-    let mut child = Command::new(compiler)
-        .args(["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-pedantic"])
-        .args(args)
-        .arg("-I")
-        .arg(include_dir())
-        .arg("-")
-        .stdin(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot run {compiler}: {e}"));
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(source.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{compiler} {args:?} rejects the header:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    support::syntax_check(compiler, args, &[include_dir()], source);
 }
 
 #[test]

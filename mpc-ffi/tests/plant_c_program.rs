@@ -25,9 +25,7 @@ mod support;
 
 use mpc_ffi::*;
 use std::env;
-use std::io::Write;
 use std::path::PathBuf;
-use std::process::{Command, Stdio};
 use std::sync::OnceLock;
 use support::manifest_dir;
 
@@ -132,29 +130,11 @@ fn compile(compiler: &str, args: &[&str]) {
                 0u, u, OCD_MASS_CONTROL_LEN) != OCD_OK || ocd_mass_feature_name(0) == 0 \
                 || ocd_status_str(OCD_OK) == 0;\n\
         }\n";
-    let mut child = Command::new(compiler)
-        .args(["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-pedantic"])
-        .args(args)
-        .arg("-I")
-        .arg(c_dir())
-        .arg("-I")
-        .arg(manifest_dir().join("include"))
-        .arg("-")
-        .stdin(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .unwrap_or_else(|e| panic!("cannot run {compiler}: {e}"));
-    child
-        .stdin
-        .take()
-        .unwrap()
-        .write_all(source.as_bytes())
-        .unwrap();
-    let out = child.wait_with_output().unwrap();
-    assert!(
-        out.status.success(),
-        "{compiler} {args:?} rejects the header:\n{}",
-        String::from_utf8_lossy(&out.stderr)
+    support::syntax_check(
+        compiler,
+        args,
+        &[c_dir(), manifest_dir().join("include")],
+        source,
     );
 }
 

@@ -9,11 +9,13 @@
 //! (`--print native-static-libs` on an empty crate); the program is compiled with `$CC`
 //! (else `cc`) into `CARGO_TARGET_TMPDIR`, with `-std=c11 -Wall -Wextra -Werror -pedantic
 //! -O2 -ffp-contract=off` (no fused multiply-add: any arithmetic on the C side rounds as
-//! Rust's does).
+//! Rust's does). A header's syntax check (`syntax_check`) is shared with
+//! `tests/header.rs`.
 
 use std::env;
+use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Stdio};
 
 /// The mpc-ffi crate's folder.
 pub fn manifest_dir() -> &'static Path {
@@ -131,4 +133,36 @@ pub fn build_and_run(
         .arg("-o")
         .arg(&exe));
     run(&mut Command::new(&exe)).0
+}
+
+/// Checks the translation unit `source` (read from stdin) with `compiler`, `args` and
+/// the include folders `includes`: `-fsyntax-only -Wall -Wextra -Werror -pedantic`, and
+/// panics with the compiler's complaint unless it is accepted. (`tests/c_program.rs`
+/// builds whole programs only.)
+#[allow(dead_code)]
+pub fn syntax_check(compiler: &str, args: &[&str], includes: &[PathBuf], source: &str) {
+    let mut cmd = Command::new(compiler);
+    cmd.args(["-fsyntax-only", "-Wall", "-Wextra", "-Werror", "-pedantic"])
+        .args(args);
+    for dir in includes {
+        cmd.arg("-I").arg(dir);
+    }
+    let mut child = cmd
+        .arg("-")
+        .stdin(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap_or_else(|e| panic!("cannot run {compiler}: {e}"));
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(source.as_bytes())
+        .unwrap();
+    let out = child.wait_with_output().unwrap();
+    assert!(
+        out.status.success(),
+        "{compiler} {args:?} rejects the header:\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
