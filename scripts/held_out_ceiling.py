@@ -7,11 +7,19 @@ rollouts (so the fitness is close to the held-out cost: what a search can carry 
 starts it did not see), and on `--time`'s 8 starts with 4–9 times the evaluations (what
 the 8 starts can be fitted to). Prints each search's
 reductions against the true weights' cost on its own training starts and on the 24
-held-out starts, beside the goals. The searches are fixed evaluation counts, so the
-numbers are the same on every machine; only the wall time printed varies.
+held-out starts, beside the goals.
+
+Last, the oracle: both portfolios (`bipop`, `explore`) trained on the 24 held-out starts
+themselves (`--seed 32343`, the held-out stream's seed, with `--validate 0`; `tuner`
+refuses that seed with a check), so the training reduction is the held-out cost the
+search found when it could fit exactly those starts: no search of these weights that
+trains on other starts is expected to beat it there.
+
+The searches are fixed evaluation counts, so the numbers are the same on every machine;
+only the wall time printed varies.
 
     cargo build --release -p tuner
-    python3 scripts/held_out_ceiling.py            # 10–14 minutes on two cores
+    python3 scripts/held_out_ceiling.py            # 20–30 minutes on two cores
 """
 
 from __future__ import annotations
@@ -24,6 +32,9 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 from time_budget import GOALS, SCENARIOS, reductions, search  # noqa: E402
+
+# The seed whose start stream is the held-out starts (`tuner::reproduce::TEST_SEED`).
+HELD_OUT_SEED = 0x7E57
 
 # (training starts, evaluations) per scenario.
 RUNS = {
@@ -53,6 +64,22 @@ def main() -> int:
                 train, held = reductions(r)
                 print(f"| {s} | {starts} | {len(r['evaluations'])} | "
                       f"{starts * len(r['evaluations'])} | {train:.1f} % | {held:.1f} % | "
+                      f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
+        print()
+        print("The oracle: trained on the 24 held-out starts themselves.")
+        print()
+        print("| scenario | strategy | evaluations | held out (24) = training | goal | seconds |")
+        print("|---|---|---|---|---|---|")
+        for s in a.scenario or SCENARIOS:
+            budget = RUNS[s][0][1]
+            for strategy in ["bipop", "explore"]:
+                t0 = time.monotonic()
+                r = search(a.tuner, f"{d}/o.json", [
+                    "--scenario", s, "--seed", str(HELD_OUT_SEED), "--strategy", strategy,
+                    "--inits", "24", "--budget", str(budget)], validate=0)
+                seconds = time.monotonic() - t0
+                fit = 100.0 * (1.0 - r["best"]["fitness"] / r["baseline"]["fitness"])
+                print(f"| {s} | {strategy} | {len(r['evaluations'])} | {fit:.1f} % | "
                       f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
     return 0
 

@@ -29,8 +29,8 @@ SCENARIOS = ["finite-horizon", "local-opt", "replanning"]
 GOALS = {"finite-horizon": 90.0, "local-opt": 24.0, "replanning": 55.0}
 
 
-def search(tuner: str, out: str, args: list[str]) -> dict:
-    subprocess.run([tuner, "search", "--quiet", "--validate", "24", "--out", out, *args],
+def search(tuner: str, out: str, args: list[str], validate: int = 24) -> dict:
+    subprocess.run([tuner, "search", "--quiet", "--validate", str(validate), "--out", out, *args],
                    check=True, stdout=subprocess.DEVNULL)
     with open(out) as f:
         return json.load(f)

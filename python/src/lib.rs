@@ -739,11 +739,18 @@ fn normalize<'py>(
     Ok(PyArray1::from_vec(py, ts::normalize(&w)))
 }
 
-/// The seeds of the first `n` held-out test starts (`tuner search --validate`), which
-/// no training seed draws.
+/// The seeds of the first `n` held-out test starts (`tuner search --validate`; at most
+/// `tuner search`'s 10000): the start stream of seed 32343, which no other training seed
+/// draws.
 #[pyfunction]
-fn test_seeds(n: usize) -> Vec<u64> {
-    tuner::reproduce::test_seeds(n)
+fn test_seeds(py: Python<'_>, n: usize) -> PyResult<Vec<u64>> {
+    if n > ts::MAX_HELD_OUT {
+        return Err(input(
+            py,
+            format!("n = {n}: at most {} held-out starts", ts::MAX_HELD_OUT),
+        ));
+    }
+    Ok(tuner::reproduce::test_seeds(n))
 }
 
 /// The seed of training start `j` of search seed `seed`.

@@ -209,6 +209,12 @@ def test_a_held_out_check_on_the_training_starts_is_refused():
     assert "validation" not in s.result(validate=0)
     t = o.Search("replanning", seed=32344, budget=3, inits=2)
     assert t.held_out(4)[0].shape[0] == 4
+    # 2^64-1 held-out starts was a capacity-overflow panic (PanicException).
+    with pytest.raises(o.SettingsError, match="at most 10000 held-out starts"):
+        t.held_out(2**64 - 1)
+    with pytest.raises(o.InputError, match="at most 10000"):
+        o.test_seeds(2**64 - 1)
+    assert len(o.test_seeds(10000)) == 10000
 
 
 def test_result_files_read_and_write_through_the_tuners_types(tuner, tmp_path):

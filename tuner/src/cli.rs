@@ -290,8 +290,10 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                     math,
                 }
             };
-            // The scenario, then the folder: neither a bad scenario nor a bad --out is
-            // found after the searches, and a bad scenario leaves no folder behind.
+            // The plan, the scenario, then the folder: neither a bad plan, a bad scenario
+            // nor a bad --out is found after the searches, and neither of the first two
+            // leaves a folder behind.
+            plan.check().map_err(CliError::Usage)?;
             let task = registry
                 .load(&scenario)
                 .map_err(|e| format!("scenario: {e}"))?;

@@ -2038,13 +2038,27 @@ impl Search {
     }
 }
 
-/// The `n` held-out starts of `problem`'s task, or an error if one of them is one of
+/// The most held-out starts a check draws (`--validate`, `tuner study --test-starts`):
+/// as many as a search's training starts may be.
+pub const MAX_HELD_OUT: usize = 10_000;
+
+/// The `n` held-out starts of `problem`'s task (1 to [`MAX_HELD_OUT`]), or an error if one of them is one of
 /// its training starts: the check would then not be held out. The held-out stream is
 /// the start stream of seed [`crate::reproduce::TEST_SEED`], so `--seed 32343` trains on
 /// exactly the held-out starts; any other seed's starts are distinct draws. The CLI
 /// checks this before the search, so that no search is run for a check that cannot be
 /// made.
 pub fn check_held_out(problem: &Problem, n: usize) -> Result<Vec<Vec<f32>>, Error> {
+    if n == 0 {
+        return Err(Error::Settings(
+            "--validate needs at least one held-out start".into(),
+        ));
+    }
+    if n > MAX_HELD_OUT {
+        return Err(Error::Settings(format!(
+            "--validate {n}: at most {MAX_HELD_OUT} held-out starts"
+        )));
+    }
     let starts = crate::study::test_starts(problem.task.as_ref(), n);
     for (j, train) in problem.starts.iter().enumerate() {
         if let Some(k) = starts.iter().position(|h| h == train) {
@@ -2073,11 +2087,6 @@ pub fn validate(
         .best
         .as_ref()
         .ok_or_else(|| Error::Settings("--validate: the search evaluated no candidate".into()))?;
-    if n == 0 {
-        return Err(Error::Settings(
-            "--validate needs at least one held-out start".into(),
-        ));
-    }
     let starts = check_held_out(problem, n)?;
     let seeds = crate::reproduce::test_seeds(n);
     let winds = seeds

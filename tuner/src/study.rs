@@ -63,7 +63,37 @@ impl StudyPlan {
             math: MathChoice::Libm,
         }
     }
+
+    /// Refuses a plan out of range, naming the flag: 1 to [`MAX_TRIALS`] trials (so that
+    /// no trial's seed is the held-out stream's, [`crate::reproduce::TEST_SEED`]), 1 to
+    /// 1000000 evaluations per search (a search's own limit) and 1 to
+    /// [`crate::search::MAX_HELD_OUT`] held-out starts.
+    pub fn check(&self) -> Result<(), String> {
+        if self.trials == 0 || self.trials > MAX_TRIALS {
+            return Err(format!(
+                "--trials {}: must be 1 to {MAX_TRIALS}",
+                self.trials
+            ));
+        }
+        if self.budget == 0 || self.budget > 1_000_000 {
+            return Err(format!(
+                "--budget {}: must be 1 to 1000000 evaluations",
+                self.budget
+            ));
+        }
+        let max = crate::search::MAX_HELD_OUT;
+        if self.test_starts == 0 || self.test_starts > max {
+            return Err(format!(
+                "--test-starts {}: must be 1 to {max}",
+                self.test_starts
+            ));
+        }
+        Ok(())
+    }
 }
+
+/// The most trials a study runs (its seeds are `1 ..= trials`).
+pub const MAX_TRIALS: usize = 1000;
 
 /// One weight vector's rollouts on a set of starts.
 #[derive(Clone, Debug, PartialEq, Serialize)]
@@ -245,8 +275,9 @@ pub fn run_task(
     methods: &[Method],
     progress: &mut dyn Progress,
 ) -> Result<Study, String> {
-    if plan.trials == 0 || plan.budget == 0 || methods.is_empty() {
-        return Err("a study needs at least one trial, one evaluation and one method".into());
+    plan.check()?;
+    if methods.is_empty() {
+        return Err("a study needs at least one method".into());
     }
     let clock = std::time::Instant::now();
     let settings_for = |method: Method, seed: u64| {

@@ -122,3 +122,54 @@ fn a_study_of_a_bad_scenario_leaves_no_folder_behind() {
     }
     let _ = std::fs::remove_file(&bad);
 }
+
+#[test]
+fn a_study_plan_out_of_range_is_refused_by_its_flag_before_anything() {
+    // Each would have panicked (a capacity overflow drawing 2^64-1 held-out starts), run
+    // a trial whose seed is the held-out stream's (trials ≥ 32343), or divided by zero
+    // starts.
+    let dir = std::env::temp_dir().join(format!("ocd-study-range-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let huge = u64::MAX.to_string();
+    for (flag, value) in [
+        ("--trials", "0"),
+        ("--trials", "32343"),
+        ("--budget", "0"),
+        ("--budget", "1000001"),
+        ("--test-starts", "0"),
+        ("--test-starts", huge.as_str()),
+    ] {
+        let mut args = vec!["study", "--scenario", "replanning"];
+        for (f, v) in [("--trials", "1"), ("--budget", "2"), ("--test-starts", "2")] {
+            args.extend([f, if f == flag { value } else { v }]);
+        }
+        let out = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
+            .args(&args)
+            .arg("--out")
+            .arg(&dir)
+            .output()
+            .expect("tuner runs");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(2), "{flag} {value}: {err}");
+        assert!(
+            err.starts_with(&format!("error: {flag} {value}: must be 1 to ")),
+            "{flag} {value}: {err}"
+        );
+        assert!(
+            !dir.exists(),
+            "{flag} {value}: {} was created",
+            dir.display()
+        );
+    }
+    let plan = StudyPlan {
+        trials: study::MAX_TRIALS,
+        ..StudyPlan::quick()
+    };
+    assert_eq!(plan.check(), Ok(()));
+    assert!(StudyPlan {
+        trials: study::MAX_TRIALS + 1,
+        ..plan
+    }
+    .check()
+    .is_err());
+}

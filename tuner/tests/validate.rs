@@ -142,6 +142,24 @@ fn the_held_out_seed_as_training_seed_is_refused_before_the_search() {
         std::fs::read_dir(&d).unwrap().next().is_none(),
         "a refused search left files"
     );
+    // Too many held-out starts is refused too (2^64-1 was a capacity-overflow panic).
+    let huge = u64::MAX.to_string();
+    let o = tuner(&[
+        "search",
+        "--scenario",
+        "replanning",
+        "--budget",
+        "2",
+        "--quiet",
+        "--validate",
+        &huge,
+        "--out",
+        s(&out),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("at most 10000 held-out starts"), "{err}");
+    assert!(std::fs::read_dir(&d).unwrap().next().is_none());
     // The user who means to train on those starts says so.
     let o = run(args("0"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
