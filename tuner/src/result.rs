@@ -437,6 +437,18 @@ impl SearchResult {
                     format!("must be {dim} finite numbers"),
                 ));
             }
+            if v.starts.len() > crate::search::MAX_HELD_OUT {
+                return bad("validation.starts", "more than 10000 held-out starts");
+            }
+            // A check on a training start is not held out (`search::check_held_out`).
+            for (i, h) in v.starts.iter().enumerate() {
+                if let Some(j) = self.starts.iter().position(|t| t == h) {
+                    return Err((
+                        format!("validation.starts[{i}]"),
+                        format!("is training start {j}: not a held-out check"),
+                    ));
+                }
+            }
         }
         for (i, t) in self.trajectory.iter().enumerate() {
             if t.evaluations > self.settings.budget {

@@ -193,6 +193,21 @@ fn search_records_the_held_out_check_and_bake_refuses_a_worse_result() {
     let v = r.validation.clone().expect("a validation");
     assert_eq!(v.starts.len(), 4);
 
+    // An edited file whose "held-out" starts include a training start is refused,
+    // naming the field, and so by bake.
+    let mut edited = r.clone();
+    let mut ev = v.clone();
+    ev.starts[2] = r.starts[0].clone();
+    edited.validation = Some(ev);
+    let e = SearchResult::parse(&edited.to_json()).unwrap_err();
+    assert_eq!(
+        e,
+        (
+            "validation.starts[2]".to_owned(),
+            "is training start 0: not a held-out check".to_owned()
+        )
+    );
+
     // The same result, its held-out best made worse than the true weights.
     let mut worse = r.clone();
     let mut wv = v.clone();
