@@ -49,39 +49,53 @@ def main() -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--tuner", default="target/release/tuner")
     ap.add_argument("--scenario", action="append", choices=SCENARIOS)
+    ap.add_argument("--part", choices=["both", "ceiling", "oracle"], default="both",
+                    help="the longer searches' table, the oracle's, or both (the default)")
     a = ap.parse_args()
+    with tempfile.TemporaryDirectory() as d:
+        if a.part != "oracle":
+            ceiling(a, d)
+        if a.part != "ceiling":
+            oracle(a, d)
+    return 0
+
+
+def ceiling(a: argparse.Namespace, d: str) -> None:
+    """The longer searches' table."""
     print("| scenario | training starts | evaluations | rollouts | training | held out (24) "
           "| goal | seconds |")
     print("|---|---|---|---|---|---|---|---|")
-    with tempfile.TemporaryDirectory() as d:
-        for s in a.scenario or SCENARIOS:
-            for starts, budget in RUNS[s]:
-                t0 = time.monotonic()
-                r = search(a.tuner, f"{d}/c.json", [
-                    "--scenario", s, "--seed", str(a.seed), "--strategy", "bipop",
-                    "--inits", str(starts), "--budget", str(budget)])
-                seconds = time.monotonic() - t0
-                train, held = reductions(r)
-                print(f"| {s} | {starts} | {len(r['evaluations'])} | "
-                      f"{starts * len(r['evaluations'])} | {train:.1f} % | {held:.1f} % | "
-                      f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
-        print()
-        print("The oracle: trained on the 24 held-out starts themselves.")
-        print()
-        print("| scenario | strategy | evaluations | held out (24) = training | goal | seconds |")
-        print("|---|---|---|---|---|---|")
-        for s in a.scenario or SCENARIOS:
-            budget = RUNS[s][0][1]
-            for strategy in ["bipop", "explore"]:
-                t0 = time.monotonic()
-                r = search(a.tuner, f"{d}/o.json", [
-                    "--scenario", s, "--seed", str(HELD_OUT_SEED), "--strategy", strategy,
-                    "--inits", "24", "--budget", str(budget)], validate=0)
-                seconds = time.monotonic() - t0
-                fit = 100.0 * (1.0 - r["best"]["fitness"] / r["baseline"]["fitness"])
-                print(f"| {s} | {strategy} | {len(r['evaluations'])} | {fit:.1f} % | "
-                      f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
-    return 0
+    for s in a.scenario or SCENARIOS:
+        for starts, budget in RUNS[s]:
+            t0 = time.monotonic()
+            r = search(a.tuner, f"{d}/c.json", [
+                "--scenario", s, "--seed", str(a.seed), "--strategy", "bipop",
+                "--inits", str(starts), "--budget", str(budget)])
+            seconds = time.monotonic() - t0
+            train, held = reductions(r)
+            print(f"| {s} | {starts} | {len(r['evaluations'])} | "
+                  f"{starts * len(r['evaluations'])} | {train:.1f} % | {held:.1f} % | "
+                  f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
+    print()
+
+
+def oracle(a: argparse.Namespace, d: str) -> None:
+    """The oracle's table: trained on the 24 held-out starts themselves."""
+    print("The oracle: trained on the 24 held-out starts themselves.")
+    print()
+    print("| scenario | strategy | evaluations | held out (24) = training | goal | seconds |")
+    print("|---|---|---|---|---|---|")
+    for s in a.scenario or SCENARIOS:
+        budget = RUNS[s][0][1]
+        for strategy in ["bipop", "explore"]:
+            t0 = time.monotonic()
+            r = search(a.tuner, f"{d}/o.json", [
+                "--scenario", s, "--seed", str(HELD_OUT_SEED), "--strategy", strategy,
+                "--inits", "24", "--budget", str(budget)], validate=0)
+            seconds = time.monotonic() - t0
+            fit = 100.0 * (1.0 - r["best"]["fitness"] / r["baseline"]["fitness"])
+            print(f"| {s} | {strategy} | {len(r['evaluations'])} | {fit:.1f} % | "
+                  f"≥ {GOALS[s]:g} % | {seconds:.0f} |", flush=True)
 
 
 if __name__ == "__main__":
