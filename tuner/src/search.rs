@@ -2042,12 +2042,12 @@ impl Search {
 /// as many as a search's training starts may be.
 pub const MAX_HELD_OUT: usize = 10_000;
 
-/// The `n` held-out starts of `problem`'s task (1 to [`MAX_HELD_OUT`]), or an error if one of them is one of
-/// its training starts: the check would then not be held out. The held-out stream is
-/// the start stream of seed [`crate::reproduce::TEST_SEED`], so `--seed 32343` trains on
-/// exactly the held-out starts; any other seed's starts are distinct draws. The CLI
-/// checks this before the search, so that no search is run for a check that cannot be
-/// made.
+/// The `n` held-out starts of `problem`'s task (1 to [`MAX_HELD_OUT`]), or an error if
+/// one of them is one of its training starts: the check would then not be held out. The
+/// held-out stream is the start stream of seed [`crate::reproduce::TEST_SEED`], so
+/// `--seed 32343` trains on exactly the held-out starts; any other seed's starts are
+/// distinct draws. The CLI checks this before the search, so that no search is run for
+/// a check that cannot be made.
 pub fn check_held_out(problem: &Problem, n: usize) -> Result<Vec<Vec<f32>>, Error> {
     if n == 0 {
         return Err(Error::Settings(
