@@ -479,15 +479,19 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
                     .map_err(|e| e.to_string())?,
             );
         }
-        print_out(&result.to_json())?;
+        // A result JSON that does not reach its reader (closed pipe, full disk) still
+        // leaves the plot and the summary, whose best weights are then all that is left
+        // of a search without a checkpoint.
+        let printed = print_out(&result.to_json());
         if let Some(plot) = &args.plot {
             crate::convergence_plot::search_plot(&result, plot)?;
         }
-        host_sim::stderr!(
-            "{}",
-            summary_text(&result, "wrote the result to standard output")
-        );
-        return Ok(());
+        let last = match &printed {
+            Ok(()) => "wrote the result to standard output".to_owned(),
+            Err(e) => format!("the result JSON was not written in full: {e}"),
+        };
+        host_sim::stderr!("{}", summary_text(&result, &last));
+        return printed.map_err(CliError::from);
     }
     // One search per output: the lock is held until the result is written and the
     // checkpoint removed (and dies with the process if it is killed).

@@ -338,6 +338,61 @@ fn tuner_output_to_a_full_disk_is_an_error_and_a_closed_pipe_is_quiet() {
     }
 }
 
+#[test]
+fn a_search_to_standard_output_that_cannot_be_written_still_prints_its_summary() {
+    // `--out -` has no checkpoint: if the JSON cannot reach its reader, the summary on
+    // standard error (the best weights) is what is left of the search; it used to be
+    // skipped.
+    let args = [
+        "search",
+        "--scenario",
+        "replanning",
+        "--budget",
+        "3",
+        "--validate",
+        "0",
+        "--quiet",
+        "--out",
+        "-",
+    ];
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .env_remove(KILL_AT_VAR)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawns");
+    drop(child.stdout.take());
+    let o = child.wait_with_output().expect("ends");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(0), "{err}");
+    assert!(
+        err.contains("best weights:")
+            && err.contains(
+                "the result JSON was not written in full: standard output was closed by its \
+                 reader"
+            ),
+        "{err}"
+    );
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    let o = Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .env_remove(KILL_AT_VAR)
+        .stdout(full)
+        .output()
+        .expect("runs");
+    let err = text(&o.stderr);
+    assert_eq!(o.status.code(), Some(1), "{err}");
+    assert!(
+        err.contains("best weights:")
+            && err.contains("not written in full: cannot write to standard output"),
+        "{err}"
+    );
+}
+
 // ---- item 12 ----
 
 #[test]
