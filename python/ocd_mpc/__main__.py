@@ -2,7 +2,8 @@
 
 Same arguments, defaults, checkpoint journal, lock and result file as ``tuner search``
 (a search started by one resumes with the other), plus ``--dask`` (a scheduler address
-or ``local:N``) and ``--chunk`` (rollouts per task).
+or ``local:N``) and ``--chunk`` (rollouts per task). ``--out -`` (standard output, for
+``tuner search``) is refused: this search always writes a file and its checkpoint.
 """
 
 from __future__ import annotations
@@ -42,7 +43,8 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--math", choices=["libm", "mixed", "fast", "f64"], default="libm")
     s.add_argument("--sigma0", type=float, default=None)
     s.add_argument("--ipop", action="store_true")
-    s.add_argument("-o", "--out", required=True, help="the result file (JSON)")
+    s.add_argument("-o", "--out", required=True,
+                   help="the result file (JSON; not - : this search always has a checkpoint)")
     g = s.add_mutually_exclusive_group()
     g.add_argument("--resume", action="store_true", help="continue from <out>.checkpoint")
     g.add_argument("--force", action="store_true", help="discard <out>.checkpoint")
@@ -68,6 +70,12 @@ def search(args: argparse.Namespace) -> int:
         raise InputError("--budget, --seed and --inits are not negative")
     if args.chunk is not None and args.chunk < 1:
         raise InputError("--chunk: at least 1 rollout per task")
+    if args.out == "-":
+        # `tuner search --out -` is standard output; here it would be a file named `-`.
+        raise InputError(
+            "--out -: the Dask search writes a result file and its checkpoint, not "
+            "standard output (for a file named -, give ./-)"
+        )
     check_out(args.out)
     settings = dict(
         method=args.method,

@@ -145,6 +145,10 @@ def test_bad_arguments_are_refused_before_the_cluster(tmp_path):
     assert code == 1 and "pass --resume to continue it" in err
     code, _, err = finish(py_search("--dask", "local:0", "--out", tmp_path / "q.json", "--scenario", "replanning"))
     assert code == 2 and "local:N needs N" in err
+    # `-` is `tuner search`'s standard output; here it was a file named `-` in the cwd.
+    code, _, err = finish(py_search("--dask", "local:2", "--out", "-", "--scenario", "replanning", cwd=tmp_path))
+    assert code == 2 and "--out -: the Dask search writes a result file" in err, err
+    assert not (tmp_path / "-").exists() and not (tmp_path / "-.checkpoint").exists()
     # The held-out stream's own seed trains on the held-out starts: refused before the
     # cluster starts (as `tuner search` does), nothing written.
     code, _, err = finish(py_search("--dask", "local:2", "--out", tmp_path / "h.json", "--scenario",
