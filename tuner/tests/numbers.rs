@@ -285,6 +285,34 @@ fn a_bake_killed_at_every_point_leaves_both_or_neither_once_recovered() {
 
 // ---- item 11: standard output ----
 
+/// `tuner args` with its standard output on a full disk (`/dev/full`).
+fn to_full_disk(args: &[&str]) -> Output {
+    let full = std::fs::OpenOptions::new()
+        .write(true)
+        .open("/dev/full")
+        .expect("/dev/full");
+    Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .env_remove(KILL_AT_VAR)
+        .stdout(full)
+        .output()
+        .expect("runs")
+}
+
+/// `tuner args` with its standard output a pipe whose reader closed it before the
+/// first byte.
+fn to_closed_pipe(args: &[&str]) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_tuner"))
+        .args(args)
+        .env_remove(KILL_AT_VAR)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .expect("spawns");
+    drop(child.stdout.take());
+    child.wait_with_output().expect("ends")
+}
+
 #[test]
 fn tuner_output_to_a_full_disk_is_an_error_and_a_closed_pipe_is_quiet() {
     let d = dir("stdout");
@@ -306,29 +334,12 @@ fn tuner_output_to_a_full_disk_is_an_error_and_a_closed_pipe_is_quiet() {
         ],
     ];
     for args in &commands {
-        let full = std::fs::OpenOptions::new()
-            .write(true)
-            .open("/dev/full")
-            .expect("/dev/full");
-        let o = Command::new(env!("CARGO_BIN_EXE_tuner"))
-            .args(args)
-            .env_remove(KILL_AT_VAR)
-            .stdout(full)
-            .output()
-            .expect("runs");
+        let o = to_full_disk(args);
         let err = text(&o.stderr);
         assert_eq!(o.status.code(), Some(1), "{args:?}: {err}");
         assert!(err.contains("cannot write to standard output"), "{err}");
         assert!(!err.contains("panicked"), "{err}");
-        let mut child = Command::new(env!("CARGO_BIN_EXE_tuner"))
-            .args(args)
-            .env_remove(KILL_AT_VAR)
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .expect("spawns");
-        drop(child.stdout.take());
-        let o = child.wait_with_output().expect("ends");
+        let o = to_closed_pipe(args);
         let err = text(&o.stderr);
         assert_eq!(o.status.code(), Some(0), "{args:?}: {err}");
         assert!(
@@ -355,15 +366,7 @@ fn a_search_to_standard_output_that_cannot_be_written_still_prints_its_summary()
         "--out",
         "-",
     ];
-    let mut child = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .env_remove(KILL_AT_VAR)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("spawns");
-    drop(child.stdout.take());
-    let o = child.wait_with_output().expect("ends");
+    let o = to_closed_pipe(&args);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(0), "{err}");
     assert!(
@@ -374,16 +377,7 @@ fn a_search_to_standard_output_that_cannot_be_written_still_prints_its_summary()
             ),
         "{err}"
     );
-    let full = std::fs::OpenOptions::new()
-        .write(true)
-        .open("/dev/full")
-        .expect("/dev/full");
-    let o = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .env_remove(KILL_AT_VAR)
-        .stdout(full)
-        .output()
-        .expect("runs");
+    let o = to_full_disk(&args);
     let err = text(&o.stderr);
     assert_eq!(o.status.code(), Some(1), "{err}");
     assert!(

@@ -105,13 +105,14 @@ fn the_held_out_seed_as_training_seed_is_refused_before_the_search() {
     let d = dir("heldseed");
     let out = d.join("r.json");
     let seed = tuner::reproduce::TEST_SEED.to_string();
+    let (seed, out_s) = (seed.as_str(), s(&out));
     let args = |validate: &'static str| {
-        let v: Vec<String> = [
+        [
             "search",
             "--scenario",
             "replanning",
             "--seed",
-            &seed,
+            seed,
             "--inits",
             "2",
             "--budget",
@@ -120,18 +121,10 @@ fn the_held_out_seed_as_training_seed_is_refused_before_the_search() {
             "--validate",
             validate,
             "--out",
-            s(&out),
+            out_s,
         ]
-        .iter()
-        .map(|a| a.to_string())
-        .collect();
-        v
     };
-    let run = |a: Vec<String>| {
-        let a: Vec<&str> = a.iter().map(String::as_str).collect();
-        tuner(&a)
-    };
-    let o = run(args("24"));
+    let o = tuner(&args("24"));
     assert_eq!(o.status.code(), Some(2), "{o:?}");
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
@@ -161,7 +154,7 @@ fn the_held_out_seed_as_training_seed_is_refused_before_the_search() {
     assert!(err.contains("at most 10000 held-out starts"), "{err}");
     assert!(std::fs::read_dir(&d).unwrap().next().is_none());
     // The user who means to train on those starts says so.
-    let o = run(args("0"));
+    let o = tuner(&args("0"));
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     assert!(SearchResult::read(&out).unwrap().validation.is_none());
     let _ = std::fs::remove_dir_all(&d);
@@ -194,7 +187,7 @@ fn search_records_the_held_out_check_and_bake_refuses_a_worse_result() {
     assert_eq!(v.starts.len(), 4);
 
     // An edited file whose "held-out" starts include a training start is refused,
-    // naming the field, and so by bake.
+    // naming the field (bake reads result files through the same checks).
     let mut edited = r.clone();
     let mut ev = v.clone();
     ev.starts[2] = r.starts[0].clone();
