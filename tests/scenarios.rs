@@ -106,7 +106,8 @@ fn scenario_three_removes_the_unrealised_hypothesis_at_step_three_and_scores_bot
 
 #[test]
 fn scenario_files_round_trip() {
-    let dir = std::env::temp_dir().join(format!("ocd-scenarios-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-scenarios-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("temp dir");
     for (name, text) in BUILTIN {
         let sc = builtin(name);

@@ -108,7 +108,8 @@ fn the_header_compiles_with_all_warnings_as_errors() {
 
 #[test]
 fn the_baker_refuses_mismatched_or_duplicate_results() {
-    let dir = std::env::temp_dir().join(format!("tuner-bake-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-bake-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let good = root().join("results/finite-horizon.json");
     let text = std::fs::read_to_string(&good).expect("result");

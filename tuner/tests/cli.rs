@@ -461,6 +461,7 @@ fn out_dash_writes_the_result_json_alone_to_stdout_and_no_file() {
     let (code, _, err) = tuner_code(&[&args[..], &["--resume"]].concat(), &d);
     assert_eq!(code, Some(2), "{err}");
     assert!(err.starts_with("error: --resume with --out -"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]
@@ -495,6 +496,7 @@ fn tuner_conventions_value_enums_error_prefix_and_version() {
     let (code, _, err) = tuner_code(&["search", "--scenario", "nope", "-o", "r.json"], &d);
     assert_eq!(code, Some(1), "{err}");
     assert!(err.starts_with("error: "), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

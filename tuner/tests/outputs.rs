@@ -57,7 +57,9 @@ fn the_workspace_root_is_found_from_any_folder_of_the_checkout_and_not_outside()
         workspace_root_of(&root.join("examples/cartpole")).as_deref(),
         Some(root.as_path())
     );
-    assert_eq!(workspace_root_of(&dir("outside")), None);
+    let outside = dir("outside");
+    assert_eq!(workspace_root_of(&outside), None);
+    let _ = std::fs::remove_dir_all(&outside);
 }
 
 #[test]

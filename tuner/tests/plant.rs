@@ -164,7 +164,8 @@ fn settings(budget: usize) -> Settings {
 }
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-plant-{}-{name}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-plant-{}-{name}", std::process::id()));
     std::fs::create_dir_all(&d).expect("temp dir");
     d
 }

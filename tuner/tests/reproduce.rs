@@ -93,7 +93,8 @@ fn a_tiny_reproduction_writes_every_section() {
     ] {
         assert!(md.contains(heading), "{heading}");
     }
-    let dir = std::env::temp_dir().join(format!("tuner-report-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-report-{}", std::process::id()));
     let files = write(&report, &dir).expect("writes");
     for f in &files {
         let text = std::fs::read_to_string(f).expect("written");

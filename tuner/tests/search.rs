@@ -80,7 +80,7 @@ fn a_checkpoint_after_any_generation_resumes_to_exactly_the_uninterrupted_result
             let full = search(settings.clone()).expect("search");
             let generations = budget.div_ceil(9);
             for stop_after in 0..=generations {
-                let dir = std::env::temp_dir().join(format!(
+                let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!(
                     "tuner-resume-{}-{}-{budget}-{stop_after}",
                     std::process::id(),
                     method.name()
@@ -114,7 +114,8 @@ fn a_checkpoint_after_any_generation_resumes_to_exactly_the_uninterrupted_result
 #[test]
 fn a_checkpoint_of_other_settings_or_damaged_is_refused() {
     let settings = quick("finite-horizon", Method::Cmaes, 30);
-    let dir = std::env::temp_dir().join(format!("tuner-refuse-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-refuse-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let cp = dir.join("r.json.checkpoint");
     let mut s = Search::new(settings.clone()).expect("search");
@@ -184,7 +185,8 @@ fn result_files_round_trip_and_bad_ones_name_the_field() {
 #[test]
 fn a_partial_last_generation_must_be_the_pending_candidates() {
     let settings = quick("finite-horizon", Method::Cmaes, 85);
-    let dir = std::env::temp_dir().join(format!("tuner-partial-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-partial-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("dir");
     let cp = dir.join("r.json.checkpoint");
     let mut s = Search::new(settings.clone()).expect("search");

@@ -32,7 +32,8 @@ fn a_study_of_the_car_has_no_goal_columns_and_keeps_the_searches_numbers() {
 
 #[test]
 fn the_study_command_writes_its_tables_and_result_files() {
-    let dir = std::env::temp_dir().join(format!("ocd-study-cli-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-study-cli-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let out = std::process::Command::new(env!("CARGO_BIN_EXE_tuner"))
         .args(["study", "--scenario", "finite-horizon", "--trials", "1"])
@@ -96,7 +97,8 @@ fn the_study_command_writes_its_tables_and_result_files() {
 
 #[test]
 fn a_study_of_a_bad_scenario_leaves_no_folder_behind() {
-    let dir = std::env::temp_dir().join(format!("ocd-study-bad-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-study-bad-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let bad = dir.with_extension("toml");
     std::fs::write(&bad, "steps = \"many\"\n").expect("write");
@@ -128,7 +130,8 @@ fn a_study_plan_out_of_range_is_refused_by_its_flag_before_anything() {
     // Each would have panicked (a capacity overflow drawing 2^64-1 held-out starts), run
     // a trial whose seed is the held-out stream's (trials ≥ 32343), or divided by zero
     // starts.
-    let dir = std::env::temp_dir().join(format!("ocd-study-range-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-study-range-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let huge = u64::MAX.to_string();
     for (flag, value) in [

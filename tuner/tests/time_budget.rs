@@ -10,7 +10,8 @@ use tuner::result::SearchResult;
 use tuner::search::{search, Method, Settings, KILL_AT_VAR};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-time-{}-{name}", std::process::id()));
+    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("tuner-time-{}-{name}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
     std::fs::create_dir_all(&d).expect("temp dir");
     d

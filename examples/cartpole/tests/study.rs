@@ -73,7 +73,8 @@ fn a_study_counts_the_goal_and_reports_the_searches_own_numbers() {
 #[test]
 fn a_study_writes_the_same_files_on_every_run_and_its_results_load() {
     let reg = registry();
-    let dir = std::env::temp_dir().join(format!("ocd-study-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-study-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     let plan = StudyPlan {
         trials: 1,
@@ -135,7 +136,8 @@ fn the_pictures_draw_the_cart_and_the_pole() {
     assert_eq!(frames.len(), host_sim::series::FRAMES);
     assert_eq!(frames[0].0, 0);
     assert_eq!(frames.last().unwrap().0, r.outcomes[0].steps.len() - 1);
-    let path = std::env::temp_dir().join(format!("ocd-strip-{}.svg", std::process::id()));
+    let path = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("ocd-strip-{}.svg", std::process::id()));
     host_sim::series::draw_task(task.as_ref(), &[("C", &r)], &path).unwrap();
     let svg = std::fs::read_to_string(&path).unwrap();
     assert!(

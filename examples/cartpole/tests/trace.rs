@@ -116,7 +116,8 @@ fn a_replay_refuses_a_planner_that_does_not_fit_the_trace() {
 
 #[test]
 fn the_command_line_writes_the_librarys_trace() {
-    let dir = std::env::temp_dir().join(format!("cartpole-trace-{}", std::process::id()));
+    let dir = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
+        .join(format!("cartpole-trace-{}", std::process::id()));
     std::fs::create_dir_all(&dir).expect("a temporary directory");
     let scenario = dir.join("short.toml");
     std::fs::write(&scenario, SHORT).expect("written");
