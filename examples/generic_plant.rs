@@ -57,6 +57,7 @@ fn main() {
         learning_rate: 0.5,
         inits: mpc_core::heapless::Vec::from_array([SVector::from([0.0])]),
         warm_start: true,
+        method: mpc_core::Method::Gradient,
     };
     // Horizon 10, libm math.
     let mut mpc: Mpc<Auto<Mass, 2, 1>, AutoFeatures<Reach, 2>, 10, Libm> =

@@ -268,6 +268,8 @@ impl ToRust for Trace {
             inits.join(", ")
         );
         let _ = writeln!(o, "    warm_start: {},", self.planner.warm_start);
+        // Car traces (format version 1) are the paper's planner.
+        let _ = writeln!(o, "    method: mpc_core::Method::Gradient,");
         let _ = writeln!(o, "}};");
         let _ = writeln!(o, "/// The driving cost's options.");
         let _ = writeln!(
@@ -476,6 +478,12 @@ fn plant_rust(t: &PlantTrace, program: &Program, path: &Path) -> String {
         inits.join(", ")
     );
     let _ = writeln!(o, "    warm_start: {},", p.warm_start);
+    let method = match p.method {
+        trace_format::PlannerMethod::Gradient => "Gradient",
+        trace_format::PlannerMethod::Projected => "Projected",
+        trace_format::PlannerMethod::Armijo => "Armijo",
+    };
+    let _ = writeln!(o, "    method: mpc_core::Method::{method},");
     let _ = writeln!(o, "}};");
     let _ = writeln!(
         o,

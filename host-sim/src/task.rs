@@ -433,6 +433,26 @@ pub struct PlannerFile {
     /// Start from the previous plan too.
     #[serde(default)]
     pub warm_start: bool,
+    /// How the gradient steps are taken: `gradient` (the paper's plain steps, the
+    /// default), `projected` or `armijo` (see `mpc_core::Method`). For `armijo`,
+    /// `learning_rate` is the largest control change of the first trial step.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method: Option<String>,
+}
+
+impl PlannerFile {
+    /// The method the file names (`gradient` when it names none).
+    pub fn method(&self) -> Result<mpc_core::Method, FieldError> {
+        match &self.method {
+            None => Ok(mpc_core::Method::Gradient),
+            Some(name) => mpc_core::Method::from_name(name).ok_or_else(|| {
+                FieldError::new(
+                    "planner.method",
+                    format!("{name:?}: expected gradient, projected or armijo"),
+                )
+            }),
+        }
+    }
 }
 
 /// A scenario file of a plant of your own (`plant = "<name>"`): the plant's
@@ -614,6 +634,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
             return Err(FieldError::new("planner.iterations", "must be 1 to 100000"));
         }
         finite_in("planner.learning_rate", p.learning_rate, 1e-9, 1e3)?;
+        p.method()?;
         if p.inits.is_empty() && !p.warm_start {
             return Err(FieldError::new(
                 "planner.inits",
@@ -678,6 +699,10 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
             learning_rate: self.learning_rate_f32(),
             inits,
             warm_start: self.planner.warm_start,
+            method: self
+                .planner
+                .method()
+                .map_err(|e| RunError::Unsupported(e.to_string()))?,
         })
     }
 
@@ -706,6 +731,11 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
                 iterations: self.planner.iterations,
                 learning_rate: self.learning_rate_f32(),
                 warm_start: self.planner.warm_start,
+                method: match self.planner.method().map_err(|e| e.to_string())? {
+                    mpc_core::Method::Gradient => trace_format::PlannerMethod::Gradient,
+                    mpc_core::Method::Projected => trace_format::PlannerMethod::Projected,
+                    mpc_core::Method::Armijo => trace_format::PlannerMethod::Armijo,
+                },
             },
             inits: self.inits_f32(),
         })

@@ -582,6 +582,11 @@ impl PlantTrace {
             learning_rate: p.learning_rate,
             inits,
             warm_start: p.warm_start,
+            method: match p.method {
+                trace_format::PlannerMethod::Gradient => mpc_core::Method::Gradient,
+                trace_format::PlannerMethod::Projected => mpc_core::Method::Projected,
+                trace_format::PlannerMethod::Armijo => mpc_core::Method::Armijo,
+            },
         })
     }
 

@@ -47,7 +47,7 @@
 //!     }
 //! }
 //!
-//! let config = Config { iterations: 50, learning_rate: 0.5, inits: heapless::Vec::from_array([SVector::from([0.0])]), warm_start: false };
+//! let config = Config { iterations: 50, learning_rate: 0.5, inits: heapless::Vec::from_array([SVector::from([0.0])]), warm_start: false, method: mpc_core::Method::Gradient };
 //! let mut mpc: Mpc<Auto<Mass, 2, 1>, AutoFeatures<Reach, 2>, 10, Libm> =
 //!     Mpc::new(Auto(Mass { dt: 0.1 }), AutoFeatures(Reach), config);
 //! let u = mpc.plan(&SVector::from([0.0, 0.0]), &(), 0, &SVector::from([1.0, 0.1])).unwrap();
@@ -66,50 +66,172 @@ use nalgebra::{ArrayStorage, SMatrix, SVector};
 /// A dual number: a value and its derivatives with respect to the `NX` state and the
 /// `NU` control entries of one predicted step.
 ///
+/// Each dual number also carries a mask of the derivative entries that may be non-zero
+/// (bit `k` for state entry `k`, bit `NX + j` for control entry `j`; `NX + NU <= 32`).
+/// Arithmetic combines the masks and computes only the entries they allow: a constant
+/// ([`Real::lit`], [`Dual::constant`]) carries no derivatives at all, and a product of
+/// a constant and a variable costs one multiplication per entry of the variable. The
+/// masks are integers, so where the planner's step is inlined the compiler works them
+/// out at compile time and removes the derivative arithmetic that is zero by the
+/// structure of the plant — as a hand-written derivative would leave it out. An entry
+/// whose bit is clear is exactly zero.
+///
 /// Comparisons look at the value only, so a branch (`min`, `max`, a clamp) takes the
-/// derivative of the branch it picks.
+/// derivative of the branch it picks; [`Real::min`] and [`Real::max`] keep the union of
+/// both masks, so that the mask does not depend on the data.
 #[derive(Clone, Copy, Debug)]
 pub struct Dual<R, const NX: usize, const NU: usize> {
-    /// The value.
-    pub re: R,
-    /// The derivatives with respect to the state entries.
-    pub dx: [R; NX],
-    /// The derivatives with respect to the control entries.
-    pub du: [R; NU],
+    re: R,
+    dx: [R; NX],
+    du: [R; NU],
+    mask: u32,
+}
+
+/// `x` if `has`, else `-0.0`: the zero that leaves a sum's other term unchanged, sign
+/// of zero included.
+#[inline(always)]
+fn or_neg_zero<R: Real>(x: R, has: bool) -> R {
+    if has {
+        x
+    } else {
+        -R::ZERO
+    }
+}
+
+/// `x` if `has`, else `+0.0`: the zero whose subtraction leaves the other term unchanged.
+#[inline(always)]
+fn or_zero<R: Real>(x: R, has: bool) -> R {
+    if has {
+        x
+    } else {
+        R::ZERO
+    }
+}
+
+/// Whether bit `k` of `mask` is set (`false` past 31).
+#[inline(always)]
+const fn bit(mask: u32, k: usize) -> bool {
+    k < 32 && (mask >> k) & 1 != 0
 }
 
 impl<R: Real, const NX: usize, const NU: usize> Dual<R, NX, NU> {
     /// A constant (all derivatives zero).
     pub const fn constant(re: R) -> Self {
+        const {
+            assert!(
+                NX + NU <= 32,
+                "a dual number has at most 32 derivative entries"
+            );
+        }
         Self {
             re,
             dx: [R::ZERO; NX],
             du: [R::ZERO; NU],
+            mask: 0,
         }
+    }
+
+    /// State entry `i` of value `re`: derivative 1 along state entry `i` (a constant
+    /// if `i >= NX`).
+    pub fn state(re: R, i: usize) -> Self {
+        let mut out = Self::constant(re);
+        if let Some(d) = out.dx.get_mut(i) {
+            *d = R::ONE;
+            out.mask = 1 << i;
+        }
+        out
+    }
+
+    /// Control entry `j` of value `re`: derivative 1 along control entry `j` (a
+    /// constant if `j >= NU`).
+    pub fn control(re: R, j: usize) -> Self {
+        let mut out = Self::constant(re);
+        if let Some(d) = out.du.get_mut(j) {
+            *d = R::ONE;
+            out.mask = 1 << (NX + j);
+        }
+        out
+    }
+
+    /// The value.
+    #[inline(always)]
+    pub fn value(&self) -> R {
+        self.re
+    }
+
+    /// The derivatives with respect to the state entries.
+    #[inline(always)]
+    pub fn dx(&self) -> &[R; NX] {
+        &self.dx
+    }
+
+    /// The derivatives with respect to the control entries.
+    #[inline(always)]
+    pub fn du(&self) -> &[R; NU] {
+        &self.du
     }
 
     /// `f(self)` given `f(re)` and `f'(re)`: the chain rule.
     #[inline(always)]
     pub fn chain(self, f: R, df: R) -> Self {
         let mut out = Self::constant(f);
-        for (o, d) in out.dx.iter_mut().zip(self.dx.iter()) {
-            *o = df * *d;
+        out.mask = self.mask;
+        for (k, (o, d)) in out.dx.iter_mut().zip(self.dx.iter()).enumerate() {
+            *o = if bit(self.mask, k) { df * *d } else { R::ZERO };
         }
-        for (o, d) in out.du.iter_mut().zip(self.du.iter()) {
-            *o = df * *d;
+        for (j, (o, d)) in out.du.iter_mut().zip(self.du.iter()).enumerate() {
+            *o = if bit(self.mask, NX + j) {
+                df * *d
+            } else {
+                R::ZERO
+            };
         }
         out
     }
 
+    /// The derivative entries of a binary operation: `f(a, b, has_a, has_b)` for each
+    /// entry that either operand has (`a`, `b` the operands' entries, `has_*` whether
+    /// their bits are set), zero for the others.
+    ///
+    /// Each operation's `f` substitutes the operand an entry lacks by a zero of the
+    /// sign that leaves the other term's bits unchanged (`-0.0` in a sum, `+0.0` in a
+    /// difference), so the result is what the full formula gives up to the sign of a
+    /// zero; and it uses selects, not branches, so that masks the compiler cannot work
+    /// out cost a select per entry rather than a branch.
     #[inline(always)]
-    fn zip(self, other: Self, re: R, mut f: impl FnMut(R, R) -> R) -> Self {
+    fn combine(self, other: Self, re: R, f: impl Fn(R, R, bool, bool) -> R) -> Self {
         let mut out = Self::constant(re);
-        for ((o, a), b) in out.dx.iter_mut().zip(self.dx.iter()).zip(other.dx.iter()) {
-            *o = f(*a, *b);
+        let (ma, mb) = (self.mask, other.mask);
+        out.mask = ma | mb;
+        for (k, ((o, a), b)) in out
+            .dx
+            .iter_mut()
+            .zip(self.dx.iter())
+            .zip(other.dx.iter())
+            .enumerate()
+        {
+            let (ha, hb) = (bit(ma, k), bit(mb, k));
+            *o = if ha || hb { f(*a, *b, ha, hb) } else { R::ZERO };
         }
-        for ((o, a), b) in out.du.iter_mut().zip(self.du.iter()).zip(other.du.iter()) {
-            *o = f(*a, *b);
+        for (j, ((o, a), b)) in out
+            .du
+            .iter_mut()
+            .zip(self.du.iter())
+            .zip(other.du.iter())
+            .enumerate()
+        {
+            let (ha, hb) = (bit(ma, NX + j), bit(mb, NX + j));
+            *o = if ha || hb { f(*a, *b, ha, hb) } else { R::ZERO };
         }
+        out
+    }
+
+    /// The value `re` with the derivatives of `self` where `take`, else of `other`,
+    /// and the union of both masks.
+    #[inline(always)]
+    fn select(self, other: Self, take: bool) -> Self {
+        let mut out = if take { self } else { other };
+        out.mask = self.mask | other.mask;
         out
     }
 }
@@ -136,7 +258,9 @@ impl<R: Real, const NX: usize, const NU: usize> Add for Dual<R, NX, NU> {
     type Output = Self;
     #[inline(always)]
     fn add(self, o: Self) -> Self {
-        self.zip(o, self.re + o.re, |a, b| a + b)
+        self.combine(o, self.re + o.re, |a, b, ha, hb| {
+            or_neg_zero(a, ha) + or_neg_zero(b, hb)
+        })
     }
 }
 
@@ -144,7 +268,9 @@ impl<R: Real, const NX: usize, const NU: usize> Sub for Dual<R, NX, NU> {
     type Output = Self;
     #[inline(always)]
     fn sub(self, o: Self) -> Self {
-        self.zip(o, self.re - o.re, |a, b| a - b)
+        self.combine(o, self.re - o.re, |a, b, ha, hb| {
+            or_neg_zero(a, ha) - or_zero(b, hb)
+        })
     }
 }
 
@@ -155,7 +281,9 @@ impl<R: Real, const NX: usize, const NU: usize> Mul for Dual<R, NX, NU> {
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
         let (x, y) = (self.re, o.re);
-        self.zip(o, x * y, |a, b| a * y + x * b)
+        self.combine(o, x * y, |a, b, ha, hb| {
+            or_neg_zero(a * y, ha) + or_neg_zero(x * b, hb)
+        })
     }
 }
 
@@ -166,7 +294,9 @@ impl<R: Real, const NX: usize, const NU: usize> Div for Dual<R, NX, NU> {
     fn div(self, o: Self) -> Self {
         let (x, y) = (self.re, o.re);
         let q = x / y;
-        self.zip(o, q, |a, b| (a - q * b) / y)
+        self.combine(o, q, |a, b, ha, hb| {
+            (or_neg_zero(a, ha) - or_zero(q * b, hb)) / y
+        })
     }
 }
 
@@ -220,6 +350,14 @@ impl<R: Real, const NX: usize, const NU: usize> Real for Dual<R, NX, NU> {
         }
     }
     #[inline(always)]
+    fn min(self, other: Self) -> Self {
+        self.select(other, self.re < other.re)
+    }
+    #[inline(always)]
+    fn max(self, other: Self) -> Self {
+        self.select(other, self.re > other.re)
+    }
+    #[inline(always)]
     fn sqrt(self) -> Self {
         let r = self.re.sqrt();
         // d sqrt(x) = dx / (2 sqrt x); at 0 the derivative is infinite, as it is.
@@ -236,7 +374,7 @@ impl<R: Real, const NX: usize, const NU: usize> Real for Dual<R, NX, NU> {
         // x - n y with n constant almost everywhere.
         let r = self.re.remainder(y.re);
         let n = (self.re - r) / y.re;
-        self.zip(y, r, |a, b| a - n * b)
+        self.combine(y, r, |a, b, ha, hb| or_neg_zero(a, ha) - or_zero(n * b, hb))
     }
 }
 
@@ -332,10 +470,7 @@ fn seed_state<R: Real, const NX: usize, const NU: usize>(
 ) -> SVector<Dual<R, NX, NU>, NX> {
     let mut out = SVector::<Dual<R, NX, NU>, NX>::ZERO;
     for (i, (o, v)) in out.iter_mut().zip(x.iter()).enumerate() {
-        *o = Dual::constant(*v);
-        if let Some(d) = o.dx.get_mut(i) {
-            *d = R::ONE;
-        }
+        *o = Dual::state(*v, i);
     }
     out
 }
@@ -346,10 +481,7 @@ fn seed_control<R: Real, const NX: usize, const NU: usize>(
 ) -> SVector<Dual<R, NX, NU>, NU> {
     let mut out = SVector::<Dual<R, NX, NU>, NU>::ZERO;
     for (j, (o, v)) in out.iter_mut().zip(u.iter()).enumerate() {
-        *o = Dual::constant(*v);
-        if let Some(d) = o.du.get_mut(j) {
-            *d = R::ONE;
-        }
+        *o = Dual::control(*v, j);
     }
     out
 }
@@ -540,11 +672,15 @@ where
             if COST {
                 cost += *wi * f.re;
             }
-            for (o, d) in dx.iter_mut().zip(f.dx.iter()) {
-                *o += *wi * *d;
+            // Only the entries the feature's mask allows: the others are zero, and
+            // where the mask is known at compile time the products are not computed.
+            // (`-0.0` leaves a sum unchanged, sign of zero included, so the compiler
+            // drops the addition too.)
+            for (k, (o, d)) in dx.iter_mut().zip(f.dx.iter()).enumerate() {
+                *o += or_neg_zero(*wi * *d, bit(f.mask, k));
             }
-            for (o, d) in du.iter_mut().zip(f.du.iter()) {
-                *o += *wi * *d;
+            for (j, (o, d)) in du.iter_mut().zip(f.du.iter()).enumerate() {
+                *o += or_neg_zero(*wi * *d, bit(f.mask, NX + j));
             }
         }
         StageEval { cost, dx, du }
@@ -569,9 +705,36 @@ mod tests {
     type D = Dual<f64, 2, 1>;
 
     fn var(re: f64, i: usize) -> D {
-        let mut d = D::constant(re);
-        d.dx[i] = 1.0;
-        d
+        D::state(re, i)
+    }
+
+    #[test]
+    fn masks_follow_which_entries_an_expression_depends_on() {
+        let (x, y) = (var(3.0, 0), var(2.0, 1));
+        let c = D::lit(5.0);
+        assert_eq!(c.mask, 0, "a constant carries no derivatives");
+        assert_eq!((c * x).mask, 0b001);
+        assert_eq!((c * x).dx, [5.0, 0.0]);
+        assert_eq!((x * y).mask, 0b011);
+        assert_eq!((c / y).dx, [0.0, -5.0 / 4.0]);
+        assert_eq!(((c - x) / c).dx, [-0.2, 0.0]);
+        // min and max keep both masks whichever branch they take.
+        assert_eq!(Real::min(x, c).mask, 0b001);
+        assert_eq!(Real::min(x, c).dx, [1.0, 0.0], "took x");
+        assert_eq!(Real::max(x, c).dx, [0.0, 0.0], "took the constant");
+        assert_eq!(Real::max(x, c).mask, 0b001);
+        assert_eq!(Real::max(x, c * y).mask, 0b011);
+        let u = D::control(1.5, 0);
+        assert_eq!(u.mask, 0b100);
+        assert_eq!((u * x).du, [3.0]);
+        assert_eq!(D::state(1.0, 7).mask, 0, "past the end: a constant");
+        // Against the full formulas (every entry computed) on the same expression.
+        let e = (x * x + y / x + c * y).sqrt();
+        let full = |a: f64, b: f64| (a * a + b / a + 5.0 * b).sqrt();
+        let h = 1e-6;
+        let da = (full(3.0 + h, 2.0) - full(3.0 - h, 2.0)) / (2.0 * h);
+        let db = (full(3.0, 2.0 + h) - full(3.0, 2.0 - h)) / (2.0 * h);
+        assert!((e.dx[0] - da).abs() < 1e-8 && (e.dx[1] - db).abs() < 1e-8);
     }
 
     #[test]

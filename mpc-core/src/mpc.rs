@@ -20,18 +20,101 @@ use crate::vector::{normalized, Vector};
 /// The most initializations a configuration can hold (a warm start comes on top).
 pub const MAX_INITS: usize = 8;
 
+/// Most trial steps of one [`Method::Armijo`] iteration.
+pub const ARMIJO_TRIALS: u32 = 8;
+
+/// The sufficient decrease an [`Method::Armijo`] trial must reach: this fraction of the
+/// decrease the gradient predicts.
+const ARMIJO_SIGMA: f64 = 1e-4;
+
+/// How the planner takes its gradient steps.
+///
+/// Every method runs a fixed, data-independent worst case of forward and reverse passes
+/// per control step (see each variant), so the real-time promise of the crate holds for
+/// all of them.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash)]
+#[cfg_attr(feature = "defmt", derive(defmt::Format))]
+#[repr(u8)]
+pub enum Method {
+    /// The paper's planner: `u -= learning_rate * g`, the plan never projected onto the
+    /// control box (the plant's dynamics clamp the control; the returned control is
+    /// limited). `iterations` forward and reverse passes per initialization, plus one
+    /// forward pass for the plan's cost. What the step does depends on the cost's
+    /// scale: a learning rate that suits one set of weights may not move or may
+    /// overshoot with another.
+    #[default]
+    Gradient = 0,
+    /// Projected gradient: `u = P(u - learning_rate * g)`, with `P` the projection onto
+    /// the control box (per entry, the plant's [`crate::Plant::limit`] of `±inf`),
+    /// shrunk by `2^-20` of its width on each side. The shrink keeps the plan off the
+    /// box's faces, where the plant's own clamp (`min`/`max` in its dynamics) has a zero
+    /// derivative, so that a control at a limit gets the gradient that moves it back.
+    /// The same passes as [`Method::Gradient`].
+    Projected = 1,
+    /// Projected gradient with Armijo backtracking on the predicted cost, a step rule
+    /// that does not depend on the cost's scale. `learning_rate` is the largest control
+    /// change of the first trial step, in the control's own units: the first step
+    /// length is `learning_rate / max|g|`. A trial `u' = P(u - a g)` is taken when its
+    /// cost is at most `J(u) - 1e-4 g . (u - u')`; otherwise `a` is halved, at most
+    /// [`ARMIJO_TRIALS`] times per iteration. A step taken at its first trial doubles
+    /// `a` for the next iteration, so the step length adapts in both directions. An
+    /// iteration whose trials all fail ends the initialization's search (the plan is
+    /// stationary to within rounding). Worst case per initialization: `1 +
+    /// iterations * ARMIJO_TRIALS` forward passes and `1 + iterations` reverse passes.
+    Armijo = 2,
+}
+
+impl Method {
+    /// The name used in scenario files, traces and the C API: `gradient`, `projected`
+    /// or `armijo`.
+    pub const fn name(self) -> &'static str {
+        match self {
+            Method::Gradient => "gradient",
+            Method::Projected => "projected",
+            Method::Armijo => "armijo",
+        }
+    }
+
+    /// The method named `name` (as [`Method::name`] spells it).
+    pub fn from_name(name: &str) -> Option<Self> {
+        match name {
+            "gradient" => Some(Method::Gradient),
+            "projected" => Some(Method::Projected),
+            "armijo" => Some(Method::Armijo),
+            _ => None,
+        }
+    }
+
+    /// The method with this number (`Method::Armijo as u8` is 2).
+    pub const fn from_u8(n: u8) -> Option<Self> {
+        match n {
+            0 => Some(Method::Gradient),
+            1 => Some(Method::Projected),
+            2 => Some(Method::Armijo),
+            _ => None,
+        }
+    }
+
+    /// Every method, in the order of their numbers.
+    pub const ALL: [Method; 3] = [Method::Gradient, Method::Projected, Method::Armijo];
+}
+
 /// How the planner optimizes, for a plant whose control is `U`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Config<R = f32, U = crate::Control<R>> {
     /// Gradient steps per initialization (paper: 100).
     pub iterations: u32,
-    /// Learning rate of the plain gradient steps (paper: 0.1).
+    /// The step parameter of the method: the learning rate of [`Method::Gradient`] and
+    /// [`Method::Projected`] (paper: 0.1), the largest first control change of
+    /// [`Method::Armijo`].
     pub learning_rate: R,
     /// The initializations: each one control repeated over the horizon.
     pub inits: heapless::Vec<U, MAX_INITS>,
     /// Also start from the previous step's best plan shifted by one step (off in the
     /// paper). Tried after the fixed initializations, so ties keep theirs.
     pub warm_start: bool,
+    /// How the gradient steps are taken (paper: [`Method::Gradient`]).
+    pub method: Method,
 }
 
 impl<R: Real, U: Vector<R>> Config<R, U> {
@@ -65,6 +148,7 @@ impl<R: Real, U: Vector<R>> Config<R, U> {
             learning_rate: S::lit(self.learning_rate.to_f64()),
             inits,
             warm_start: self.warm_start,
+            method: self.method,
         }
     }
 }
@@ -261,11 +345,20 @@ where
         plan: &[P::Control; K],
     ) -> Result<CostGradient<M::R, P::Control, K>, Error> {
         let (x0, w) = self.prepare(x0, context, t, weights)?;
-        let params = self.cost.params(&self.plant);
-        let cache0 = self.plant.cache::<M>(&x0);
         self.u = *plan;
-        let cost = self.forward::<T, true>(&x0, &cache0, &w, &params, terminal, t);
-        self.backward();
+        let pass = Pass {
+            plant: &self.plant,
+            cost: &self.cost,
+            stages: &self.stages,
+            params: self.cost.params(&self.plant),
+            cache0: self.plant.cache::<M>(&x0),
+            x0: &x0,
+            w: &w,
+            terminal,
+            t,
+        };
+        let cost = pass.forward::<M, true>(&self.u, &mut self.tape, &mut self.dx, &mut self.du);
+        pass.backward(&self.tape, &self.dx, &mut self.du);
         Ok((cost, self.du))
     }
 
@@ -298,41 +391,36 @@ where
         terminal: &T,
     ) -> Result<P::Control, Error> {
         let (x0, w) = self.prepare(x0, context, t, weights)?;
-        let params = self.cost.params(&self.plant);
-        let cache0 = self.plant.cache::<M>(&x0);
-        let lr = self.config.learning_rate;
         let warm = self.config.warm_start && self.has_best;
-        let n_fixed = self.config.inits.len();
-        if n_fixed == 0 && !warm {
+        if self.config.inits.is_empty() && !warm {
             return Err(Error::NoInitializations);
         }
         let previous = self.best;
-        let mut best: Option<(M::R, usize)> = None;
-        let mut best_plan = self.best;
-
-        for k in 0..n_fixed + usize::from(warm) {
-            match self.config.inits.get(k) {
-                Some(u0) => self.u = [*u0; K],
-                None => self.u = shifted(&previous),
-            }
-            for _ in 0..self.config.iterations {
-                self.forward::<T, false>(&x0, &cache0, &w, &params, terminal, t);
-                self.backward();
-                for (u, g) in self.u.iter_mut().zip(self.du.iter()) {
-                    u.sub_scaled(lr, g);
-                }
-            }
-            let cost = self.forward::<T, true>(&x0, &cache0, &w, &params, terminal, t);
-            // NaN never wins; ties keep the earlier initialization.
-            let better = match best {
-                None => cost.is_finite(),
-                Some((c, _)) => cost < c,
-            };
-            if better {
-                best = Some((cost, k));
-                best_plan = self.u;
-            }
-        }
+        // The passes borrow the plant, the cost and the stages apart from the buffers
+        // they write: as separate references the compiler knows that nothing in the loops
+        // changes the plant, and moves the work on its constants (a plant's `f64`
+        // constants rounded to `f32`, say) out of the loops.
+        let Self {
+            plant,
+            cost,
+            config,
+            u,
+            du,
+            tape,
+            dx,
+            stages,
+            ..
+        } = self;
+        let (best, best_plan) = search::<P, C, T, M, K>(
+            plant,
+            cost,
+            stages,
+            config,
+            Buffers { u, du, tape, dx },
+            (&x0, &w, terminal, t),
+            warm,
+            &previous,
+        );
 
         let Some((cost, k)) = best else {
             return Err(Error::NumericalFailure);
@@ -349,50 +437,363 @@ where
         trace!("mpc step: init {} cost {}", k, cost.to_f64());
         Ok(u)
     }
+}
 
-    /// The forward pass over the plan `self.u`: records the tape and the local cost
+/// The planner's buffers that a step writes.
+struct Buffers<'a, P: Plant<R>, R: Real, const K: usize> {
+    u: &'a mut [P::Control; K],
+    du: &'a mut [P::Control; K],
+    tape: &'a mut [P::Tape; K],
+    dx: &'a mut [P::State; K],
+}
+
+/// What every pass of one control step reads: the plant, the cost, its stages and the
+/// step's input.
+struct Pass<'a, P, C, T: ?Sized, R, const K: usize>
+where
+    R: Real,
+    P: Plant<R>,
+    C: Cost<R, P>,
+{
+    plant: &'a P,
+    cost: &'a C,
+    stages: &'a [C::Stage; K],
+    params: C::Params,
+    cache0: P::Cache,
+    x0: &'a P::State,
+    w: &'a C::Features,
+    terminal: &'a T,
+    t: u32,
+}
+
+/// What the search found: the best `(cost, initialization)` (none if every plan's cost
+/// was non-finite) and its plan.
+type Found<R, U, const K: usize> = (Option<(R, usize)>, [U; K]);
+
+/// The step's input: the start state, the normalized weights, the terminal cost and
+/// the time step.
+type Input<'a, P, C, T, R> = (
+    &'a <P as Plant<R>>::State,
+    &'a <C as Cost<R, P>>::Features,
+    &'a T,
+    u32,
+);
+
+/// Every initialization's search; returns the best `(cost, initialization)` and plan.
+///
+/// The plant, the cost and the stages come as references of their own, apart from the
+/// buffers the passes write: the compiler then knows that nothing in the loops changes
+/// them, and moves the work on their constants (a plant's `f64` constants rounded to
+/// `f32`, say, which is a soft-float call on a single-precision FPU) out of the loops.
+///
+/// Each method is its own copy of the search (`METHOD` is `Method as u8`), so that the
+/// paper's planner compiles to the same loop as before the other methods existed.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn search<P, C, T, M, const K: usize>(
+    plant: &P,
+    cost: &C,
+    stages: &[C::Stage; K],
+    config: &Config<M::R, P::Control>,
+    bufs: Buffers<'_, P, M::R, K>,
+    input: Input<'_, P, C, T, M::R>,
+    warm: bool,
+    previous: &[P::Control; K],
+) -> Found<M::R, P::Control, K>
+where
+    M: Math,
+    P: Plant<M::R>,
+    C: Cost<M::R, P>,
+    T: TerminalCost<M::R, P::State> + ?Sized,
+{
+    const G: u8 = Method::Gradient as u8;
+    const PG: u8 = Method::Projected as u8;
+    const A: u8 = Method::Armijo as u8;
+    match config.method {
+        Method::Gradient => search_with::<P, C, T, M, K, G>(
+            plant, cost, stages, config, bufs, input, warm, previous,
+        ),
+        Method::Projected => search_with::<P, C, T, M, K, PG>(
+            plant, cost, stages, config, bufs, input, warm, previous,
+        ),
+        Method::Armijo => search_with::<P, C, T, M, K, A>(
+            plant, cost, stages, config, bufs, input, warm, previous,
+        ),
+    }
+}
+
+/// [`search`] for the method numbered `METHOD`.
+#[allow(clippy::too_many_arguments)]
+#[inline(never)]
+fn search_with<P, C, T, M, const K: usize, const METHOD: u8>(
+    plant: &P,
+    cost: &C,
+    stages: &[C::Stage; K],
+    config: &Config<M::R, P::Control>,
+    mut bufs: Buffers<'_, P, M::R, K>,
+    input: Input<'_, P, C, T, M::R>,
+    warm: bool,
+    previous: &[P::Control; K],
+) -> Found<M::R, P::Control, K>
+where
+    M: Math,
+    P: Plant<M::R>,
+    C: Cost<M::R, P>,
+    T: TerminalCost<M::R, P::State> + ?Sized,
+{
+    let (x0, w, terminal, t) = input;
+    let pass = Pass {
+        plant,
+        cost,
+        stages,
+        params: cost.params(plant),
+        cache0: plant.cache::<M>(x0),
+        x0,
+        w,
+        terminal,
+        t,
+    };
+    let pass = &pass;
+    let bufs = &mut bufs;
+    let n_fixed = config.inits.len();
+    let lr = config.learning_rate;
+    let mut best: Option<(M::R, usize)> = None;
+    let mut best_plan = *previous;
+    let (lo, hi) = if METHOD == Method::Gradient as u8 {
+        (P::Control::ZERO, P::Control::ZERO)
+    } else {
+        control_box::<P, M::R>(pass.plant)
+    };
+
+    for k in 0..n_fixed + usize::from(warm) {
+        match config.inits.get(k) {
+            Some(u0) => *bufs.u = [*u0; K],
+            None => *bufs.u = shifted(previous),
+        }
+        let cost = match Method::from_u8(METHOD).unwrap_or(Method::Gradient) {
+            Method::Gradient => {
+                for _ in 0..config.iterations {
+                    pass.forward::<M, false>(bufs.u, bufs.tape, bufs.dx, bufs.du);
+                    pass.backward(bufs.tape, bufs.dx, bufs.du);
+                    for (u, g) in bufs.u.iter_mut().zip(bufs.du.iter()) {
+                        u.sub_scaled(lr, g);
+                    }
+                }
+                pass.forward::<M, true>(bufs.u, bufs.tape, bufs.dx, bufs.du)
+            }
+            Method::Projected => {
+                project(bufs.u, &lo, &hi);
+                for _ in 0..config.iterations {
+                    pass.forward::<M, false>(bufs.u, bufs.tape, bufs.dx, bufs.du);
+                    pass.backward(bufs.tape, bufs.dx, bufs.du);
+                    for (u, g) in bufs.u.iter_mut().zip(bufs.du.iter()) {
+                        u.sub_scaled(lr, g);
+                    }
+                    project(bufs.u, &lo, &hi);
+                }
+                pass.forward::<M, true>(bufs.u, bufs.tape, bufs.dx, bufs.du)
+            }
+            Method::Armijo => armijo::<P, C, T, M, K>(pass, config, bufs, &lo, &hi),
+        };
+        // NaN never wins; ties keep the earlier initialization.
+        let better = match best {
+            None => cost.is_finite(),
+            Some((c, _)) => cost < c,
+        };
+        if better {
+            best = Some((cost, k));
+            best_plan = *bufs.u;
+        }
+    }
+    (best, best_plan)
+}
+
+/// [`Method::Armijo`] from the plan in `bufs.u`: leaves the final plan there and returns
+/// its cost.
+#[inline(always)]
+fn armijo<P, C, T, M, const K: usize>(
+    pass: &Pass<'_, P, C, T, M::R, K>,
+    config: &Config<M::R, P::Control>,
+    bufs: &mut Buffers<'_, P, M::R, K>,
+    lo: &P::Control,
+    hi: &P::Control,
+) -> M::R
+where
+    M: Math,
+    P: Plant<M::R>,
+    C: Cost<M::R, P>,
+    T: TerminalCost<M::R, P::State> + ?Sized,
+{
+    let zero = M::R::ZERO;
+    let half = M::R::lit(0.5);
+    let two = M::R::lit(2.0);
+    let sigma = M::R::lit(ARMIJO_SIGMA);
+    // The trial plan, and the gradient at the accepted plan (a trial's forward pass
+    // overwrites `du`): on the stack, so that the planner is no larger for the other
+    // methods (and the C API's storage sizes stay what they were).
+    let mut trial = *bufs.u;
+    project(bufs.u, lo, hi);
+    let mut cost = pass.forward::<M, true>(bufs.u, bufs.tape, bufs.dx, bufs.du);
+    pass.backward(bufs.tape, bufs.dx, bufs.du);
+    let mut grad = *bufs.du;
+    let mut gmax = zero;
+    for g in grad.iter() {
+        for v in g.entries() {
+            gmax = gmax.max(v.abs());
+        }
+    }
+    if !(cost.is_finite() && gmax.is_finite() && gmax > zero) {
+        // A stationary or non-finite start: nothing to search (a non-finite cost loses).
+        return cost;
+    }
+    let mut step = config.learning_rate / gmax;
+    for _ in 0..config.iterations {
+        let mut taken = false;
+        for attempt in 0..ARMIJO_TRIALS {
+            // u' = P(u - a g) and the decrease the gradient predicts, g . (u - u').
+            let mut predicted = zero;
+            for ((t, u), g) in trial.iter_mut().zip(bufs.u.iter()).zip(grad.iter()) {
+                *t = *u;
+                t.sub_scaled(step, g);
+                project_one(t, lo, hi);
+                let mut d = *u;
+                d.sub_scaled(M::R::ONE, t);
+                predicted += g.dot(&d);
+            }
+            let c = pass.forward::<M, true>(&trial, bufs.tape, bufs.dx, bufs.du);
+            if c <= cost - sigma * predicted {
+                cost = c;
+                *bufs.u = trial;
+                // The tape is the trial's: the gradient at the new plan.
+                pass.backward(bufs.tape, bufs.dx, bufs.du);
+                grad = *bufs.du;
+                if attempt == 0 {
+                    step *= two;
+                }
+                taken = true;
+                break;
+            }
+            step *= half;
+        }
+        if !taken {
+            break;
+        }
+    }
+    cost
+}
+
+/// The control box `(lo, hi)` of [`Method::Projected`] and [`Method::Armijo`]: the
+/// plant's limits of `-inf` and `+inf`, each side moved inwards by `2^-20` of the box's
+/// width (not at all where the width is not finite).
+fn control_box<P: Plant<R>, R: Real>(plant: &P) -> (P::Control, P::Control) {
+    let inf = R::ONE / R::ZERO;
+    let mut lo = P::Control::ZERO;
+    let mut hi = P::Control::ZERO;
+    for i in 0..P::Control::LEN {
+        if let Some(v) = lo.get_mut(i) {
+            *v = -inf;
+        }
+        if let Some(v) = hi.get_mut(i) {
+            *v = inf;
+        }
+    }
+    let mut lo = plant.limit(&lo);
+    let mut hi = plant.limit(&hi);
+    let shrink = R::lit(1.0 / 1_048_576.0);
+    for i in 0..P::Control::LEN {
+        let (Some(l), Some(h)) = (lo.get_mut(i), hi.get_mut(i)) else {
+            continue;
+        };
+        let width = *h - *l;
+        if width.is_finite() && width > R::ZERO {
+            *l += shrink * width;
+            *h -= shrink * width;
+        }
+    }
+    (lo, hi)
+}
+
+/// `u` clamped into `[lo, hi]` entry by entry (NaN stays NaN and is caught later).
+#[inline(always)]
+fn project_one<R: Real, U: Vector<R>>(u: &mut U, lo: &U, hi: &U) {
+    for i in 0..U::LEN {
+        if let (Some(v), Some(l), Some(h)) = (u.get_mut(i), lo.get(i), hi.get(i)) {
+            if *v < l {
+                *v = l;
+            } else if *v > h {
+                *v = h;
+            }
+        }
+    }
+}
+
+/// Every control of the plan clamped into `[lo, hi]`.
+#[inline(always)]
+fn project<R: Real, U: Vector<R>, const K: usize>(plan: &mut [U; K], lo: &U, hi: &U) {
+    for u in plan.iter_mut() {
+        project_one(u, lo, hi);
+    }
+}
+
+impl<P, C, T, R, const K: usize> Pass<'_, P, C, T, R, K>
+where
+    R: Real,
+    P: Plant<R>,
+    C: Cost<R, P>,
+    T: TerminalCost<R, P::State> + ?Sized,
+{
+    /// The forward pass over the plan `u`: records the tape and the local cost
     /// gradients; returns the predicted cost when `COST` (the gradient steps skip it).
     #[inline(always)]
-    fn forward<T: TerminalCost<M::R, P::State> + ?Sized, const COST: bool>(
-        &mut self,
-        x0: &P::State,
-        cache0: &P::Cache,
-        w: &C::Features,
-        params: &C::Params,
-        terminal: &T,
-        t: u32,
-    ) -> M::R {
-        let plant = &self.plant;
-        let mut x = *x0;
-        let mut cache = *cache0;
-        let mut cost = M::R::ZERO;
-        let steps = self
-            .u
-            .iter()
-            .zip(self.tape.iter_mut())
-            .zip(self.dx.iter_mut())
-            .zip(self.du.iter_mut())
-            .zip(self.stages.iter());
-        for ((((u, tape), dx), du), stage) in steps {
-            let (next, record) = plant.step::<M>(&x, &cache, u);
-            *tape = record;
-            cache = plant.cache::<M>(&next);
+    fn forward<M: Math<R = R>, const COST: bool>(
+        &self,
+        u: &[P::Control; K],
+        tape: &mut [P::Tape; K],
+        dx: &mut [P::State; K],
+        du: &mut [P::Control; K],
+    ) -> R {
+        let plant = self.plant;
+        let mut cost = R::ZERO;
+        // Rotated by half a step: each turn evaluates the cost at `x_{i+1}` and then
+        // steps from it, so that work on one state sits together in the loop body (an
+        // automatic plant's features and its next step take `sin` and `cos` of the same
+        // angle, which the compiler then computes once). The arithmetic is the same as
+        // step-then-cost, in the same order.
+        let mut x = *self.x0;
+        let mut next = x;
+        if let (Some(u0), Some(t0)) = (u.first(), tape.first_mut()) {
+            let (n, record) = plant.step::<M>(&x, &self.cache0, u0);
+            *t0 = record;
+            next = n;
+        }
+        for i in 0..K {
+            let cache = plant.cache::<M>(&next);
+            let (Some(ui), Some(stage), Some(dxi), Some(dui)) =
+                (u.get(i), self.stages.get(i), dx.get_mut(i), du.get_mut(i))
+            else {
+                break;
+            };
             let e = self
                 .cost
-                .eval::<M, COST>(params, stage, &next, &cache, u, w);
+                .eval::<M, COST>(&self.params, stage, &next, &cache, ui, self.w);
             if COST {
                 cost += e.cost;
             }
-            *dx = e.dx;
+            *dxi = e.dx;
             if C::USES_CONTROL {
-                *du = e.du;
+                *dui = e.du;
             }
             x = next;
+            if let (Some(un), Some(tn)) = (u.get(i + 1), tape.get_mut(i + 1)) {
+                let (n, record) = plant.step::<M>(&x, &cache, un);
+                *tn = record;
+                next = n;
+            }
         }
         let horizon = u32::try_from(K).unwrap_or(u32::MAX);
-        let (v, g) = terminal.value_grad(&x, t.saturating_add(horizon));
+        let (v, g) = self.terminal.value_grad(&x, self.t.saturating_add(horizon));
         cost += v;
-        if let Some(last) = self.dx.last_mut() {
+        if let Some(last) = dx.last_mut() {
             last.add_assign(&g);
         }
         cost
@@ -400,15 +801,10 @@ where
 
     /// The reverse pass: `du = dJ/du` from the tape of the last forward pass.
     #[inline(always)]
-    fn backward(&mut self) {
+    fn backward(&self, tape: &[P::Tape; K], dx: &[P::State; K], du: &mut [P::Control; K]) {
         // lambda = dJ / dx_{i+1}, accumulated from the end of the horizon.
         let mut lambda = P::State::ZERO;
-        let steps = self
-            .du
-            .iter_mut()
-            .zip(self.tape.iter())
-            .zip(self.dx.iter())
-            .rev();
+        let steps = du.iter_mut().zip(tape.iter()).zip(dx.iter()).rev();
         for ((du, tape), g) in steps {
             lambda.add_assign(g);
             let (back, mut d) = self.plant.vjp(tape, &lambda);
@@ -429,4 +825,189 @@ pub(crate) fn shifted<U: Copy, const K: usize>(plan: &[U; K]) -> [U; K] {
         *dst = *src;
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::autodiff::{Auto, AutoCost, AutoFeatures, Dynamics, Lift};
+    use crate::math::Libm;
+    use core::cell::Cell;
+    use nalgebra::SVector;
+
+    /// A point mass whose force saturates at ±1 inside its dynamics (as a real actuator
+    /// does), counting its steps; `scale` multiplies both features.
+    #[derive(Debug)]
+    struct Mass {
+        steps: Cell<u32>,
+    }
+
+    impl Dynamics<2, 1> for Mass {
+        fn step<M: Math>(&self, x: &SVector<M::R, 2>, u: &SVector<M::R, 1>) -> SVector<M::R, 2> {
+            self.steps.set(self.steps.get() + 1);
+            let dt = M::R::lit(0.1);
+            let f = u[0].max(M::R::lit(-1.0)).min(M::R::lit(1.0));
+            let v = x[1] + (f - M::R::lit(0.5) * x[1]) * dt;
+            SVector::from([x[0] + v * dt, v])
+        }
+        fn control_limits(&self) -> ([f64; 1], [f64; 1]) {
+            ([-1.0], [1.0])
+        }
+        fn safe_control(&self) -> [f64; 1] {
+            [0.0]
+        }
+    }
+
+    /// Distance to a target at `-1` and effort, both times `scale`.
+    struct Reach {
+        scale: f64,
+    }
+
+    impl<R: Real> AutoCost<R, 2, 1, 2> for Reach {
+        type Context<'a> = ();
+        type Stage = ();
+        const STAGE: () = ();
+        const NAMES: [&'static str; 2] = ["distance", "effort"];
+        const USES_CONTROL: bool = true;
+        fn prepare<M: Math<R = R>>(&self, _: &(), _t: u32, _: &mut [()]) -> Result<(), Error> {
+            Ok(())
+        }
+        fn features<T: Lift<R>, M: Math<R = T>>(
+            &self,
+            _: &(),
+            x: &SVector<T, 2>,
+            u: &SVector<T, 1>,
+        ) -> SVector<T, 2> {
+            let d = x[0] + T::lit(1.0);
+            let s = T::lit(self.scale);
+            // The effort of the force the actuator gives (saturated, as in `step`).
+            let f = u[0].max(T::lit(-1.0)).min(T::lit(1.0));
+            SVector::from([s * d * d, s * T::lit(0.01) * f * f])
+        }
+    }
+
+    type Planner = Mpc<Auto<Mass, 2, 1>, AutoFeatures<Reach, 2>, 10, Libm>;
+
+    fn planner(method: Method, lr: f32, init: f32, scale: f64) -> Planner {
+        let config = Config {
+            iterations: 30,
+            learning_rate: lr,
+            inits: heapless::Vec::from_array([SVector::from([init])]),
+            warm_start: false,
+            method,
+        };
+        Mpc::new(
+            Auto(Mass {
+                steps: Cell::new(0),
+            }),
+            AutoFeatures(Reach { scale }),
+            config,
+        )
+    }
+
+    const X0: SVector<f32, 2> = SVector::from_array_storage(nalgebra::ArrayStorage([[0.0, 0.0]]));
+    const W: SVector<f32, 2> = SVector::from_array_storage(nalgebra::ArrayStorage([[1.0, 1.0]]));
+
+    #[test]
+    fn the_papers_method_is_the_default_and_names_round_trip() {
+        assert_eq!(Method::default(), Method::Gradient);
+        assert_eq!(crate::Config::paper().method, Method::Gradient);
+        for (i, m) in Method::ALL.iter().enumerate() {
+            assert_eq!(Method::from_name(m.name()), Some(*m));
+            assert_eq!(Method::from_u8(i as u8), Some(*m));
+            assert_eq!(*m as u8, i as u8);
+        }
+        assert_eq!(Method::from_name("newton"), None);
+        assert_eq!(Method::from_u8(3), None);
+    }
+
+    #[test]
+    fn a_control_at_its_limit_moves_back_with_projection_only() {
+        // The target lies behind: the plan must push with a negative force. From the
+        // upper limit the plain gradient sees the saturated force's zero derivative.
+        let mut plain = planner(Method::Gradient, 0.5, 1.0, 1.0);
+        let u = plain.plan(&X0, &(), 0, &W).expect("a control");
+        assert_eq!(u[0], 1.0, "the plain gradient never leaves the limit");
+        for method in [Method::Projected, Method::Armijo] {
+            let mut p = planner(method, 0.5, 1.0, 1.0);
+            let u = p.plan(&X0, &(), 0, &W).expect("a control");
+            assert!(u[0] < -0.5, "{method:?}: {u}");
+            // The plan stays inside the (shrunk) box after every step.
+            for v in p.best_plan() {
+                assert!(v[0] >= -1.0 && v[0] <= 1.0, "{method:?}: {v}");
+            }
+        }
+    }
+
+    #[test]
+    fn armijo_does_not_depend_on_the_cost_scale() {
+        // Scaling the cost by a power of two is exact in floating point: the Armijo
+        // planner's plan is the same bits, the plain gradient's is not.
+        let run = |method: Method, scale: f64| {
+            let mut p = planner(method, 0.5, 0.0, scale);
+            p.plan(&X0, &(), 0, &W).map(|_| *p.best_plan())
+        };
+        let armijo = run(Method::Armijo, 1.0).expect("a plan");
+        assert_eq!(Ok(armijo), run(Method::Armijo, 1024.0));
+        assert_eq!(Ok(armijo), run(Method::Armijo, 1.0 / 1024.0));
+        // The plain gradient with the same step overflows on the larger cost.
+        assert!(run(Method::Gradient, 1.0).is_ok());
+        assert_ne!(run(Method::Gradient, 1.0), run(Method::Gradient, 1024.0));
+    }
+
+    #[test]
+    fn armijo_only_takes_steps_that_lower_the_predicted_cost() {
+        for step in [0.01f32, 0.5, 5.0, 500.0] {
+            let mut p = planner(Method::Armijo, step, 0.0, 1.0);
+            let start = p
+                .cost_and_gradient(&X0, &(), 0, &W, &NoTerminal, &[SVector::from([0.0]); 10])
+                .expect("a cost")
+                .0;
+            p.plan(&X0, &(), 0, &W).expect("a control");
+            let end = p.info().expect("a plan").cost;
+            assert!(end < start, "step {step}: {end} against {start}");
+        }
+    }
+
+    #[test]
+    fn each_method_keeps_to_its_worst_case_of_passes() {
+        const K: u32 = 10;
+        let iterations = 30;
+        let counted = |method: Method, step: f32| {
+            let mut p = planner(method, step, 0.0, 1.0);
+            p.plan(&X0, &(), 0, &W).expect("a control");
+            p.plant().0.steps.get()
+        };
+        // One initialization: `iterations + 1` forward passes of K steps.
+        assert_eq!(counted(Method::Gradient, 0.5), K * (iterations + 1));
+        assert_eq!(counted(Method::Projected, 0.5), K * (iterations + 1));
+        let worst = K * (1 + iterations * ARMIJO_TRIALS);
+        for step in [1e-6f32, 0.5, 1e6] {
+            let n = counted(Method::Armijo, step);
+            assert!(n <= worst && n >= K, "step {step}: {n} steps of the plant");
+        }
+    }
+
+    #[test]
+    fn bad_and_extreme_input_gets_an_error_or_a_limited_control_with_every_method() {
+        for method in Method::ALL {
+            let mut p = planner(method, 0.5, 0.0, 1.0);
+            let fault = p
+                .plan(&SVector::from([f32::NAN, 0.0]), &(), 0, &W)
+                .expect_err("NaN state");
+            assert_eq!(fault.error, Error::NonFiniteState);
+            assert_eq!(fault.control[0], 0.0);
+            for x in [3e38f32, -3e38, 1e20] {
+                match p.plan(&SVector::from([x, x]), &(), 0, &W) {
+                    Ok(u) => assert!(u[0].is_finite() && u[0].abs() <= 1.0, "{method:?} {x}: {u}"),
+                    Err(f) => assert_eq!(f.control[0], 0.0, "{method:?} {x}"),
+                }
+            }
+            let mut big = planner(method, 0.5, 0.0, 1e30);
+            match big.plan(&SVector::from([1e10, 1e10]), &(), 0, &W) {
+                Ok(u) => assert!(u[0].is_finite() && u[0].abs() <= 1.0, "{method:?}: {u}"),
+                Err(f) => assert_eq!(f.control[0], 0.0, "{method:?}"),
+            }
+        }
+    }
 }

@@ -807,6 +807,7 @@ const char *{p}_feature_name(size_t i);
 ///         learning_rate: 0.5,
 ///         inits: heapless::Vec::from_array([SVector::from([0.0])]),
 ///         warm_start: false,
+///         method: mpc_core::Method::Gradient,
 ///     }
 /// }
 ///
@@ -882,7 +883,7 @@ const char *{p}_feature_name(size_t i);
 /// #     }
 /// # }
 /// # fn config() -> Config<f32, SVector<f32, 1>> {
-/// #     Config { iterations: 5, learning_rate: 0.5, inits: heapless::Vec::from_array([SVector::from([0.0])]), warm_start: false }
+/// #     Config { iterations: 5, learning_rate: 0.5, inits: heapless::Vec::from_array([SVector::from([0.0])]), warm_start: false, method: mpc_core::Method::Gradient }
 /// # }
 /// mpc_ffi::plant_api! {
 ///     pub mod ocd_mass {

@@ -478,6 +478,7 @@ fn a_failed_step_keeps_the_warm_start() {
         AutoFeatures(Reach),
         Config {
             warm_start: true,
+            method: mpc_core::Method::Gradient,
             ..config()
         },
     );

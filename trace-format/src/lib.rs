@@ -67,7 +67,7 @@
 //! controls <NU> <name>...
 //! features <F> <name>...
 //! params <P> [<name> <f64>]...            (the plant's parameters, in its order)
-//! planner iterations <n> learning_rate <x> warm_start <true|false>
+//! planner iterations <n> learning_rate <x> warm_start <true|false> [method <projected|armijo>]
 //! init <u_1> ... <u_NU>                   (one line per initialization)
 //! weights <w_1> ... <w_F>                 (as passed to every step)
 //! steps <S>
@@ -124,7 +124,7 @@ mod syntax;
 mod trace;
 
 pub use name::const_name;
-pub use plant::{is_identifier, PlantPlanner, PlantStep, PlantTrace};
+pub use plant::{is_identifier, PlannerMethod, PlantPlanner, PlantStep, PlantTrace};
 pub use syntax::{hex, hex64, parse_hex, parse_hex64, Lines, ParseError, Record};
 pub use trace::{Collision, Math, Model, PlanIndexing, Planner, Step, Trace, MODEL_FIELDS};
 

@@ -12,10 +12,43 @@ use std::fmt::{self, Write as _};
 pub struct PlantPlanner {
     /// `iterations`: gradient steps per initialization.
     pub iterations: u32,
-    /// `learning_rate`: of the plain gradient steps.
+    /// `learning_rate`: the method's step parameter.
     pub learning_rate: f32,
     /// `warm_start`: also start from the previous step's best plan.
     pub warm_start: bool,
+    /// `method`: how the gradient steps are taken; the record names it only when it is
+    /// not the paper's plain gradient (so older traces read as before).
+    pub method: PlannerMethod,
+}
+
+/// The planner's method in a trace: the names of `mpc_core::Method`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub enum PlannerMethod {
+    /// `gradient`: the paper's plain gradient steps.
+    #[default]
+    Gradient,
+    /// `projected`: projected gradient steps.
+    Projected,
+    /// `armijo`: projected gradient with Armijo backtracking.
+    Armijo,
+}
+
+impl PlannerMethod {
+    /// The method's name in a trace.
+    pub const fn name(self) -> &'static str {
+        match self {
+            PlannerMethod::Gradient => "gradient",
+            PlannerMethod::Projected => "projected",
+            PlannerMethod::Armijo => "armijo",
+        }
+    }
+
+    /// The method named `name`.
+    pub fn from_name(name: &str) -> Option<Self> {
+        [Self::Gradient, Self::Projected, Self::Armijo]
+            .into_iter()
+            .find(|m| m.name() == name)
+    }
 }
 
 /// One `step` record of a generic plant's trace: the state the planner was given and
@@ -174,11 +207,24 @@ impl PlantTrace {
             "false" => false,
             w => return Err(r.error(format!("warm_start {w:?}: expected true or false"))),
         };
+        let method = match r.next_word() {
+            None => PlannerMethod::Gradient,
+            Some("method") => {
+                let w = r.word("method")?;
+                PlannerMethod::from_name(w).ok_or_else(|| {
+                    r.error(format!(
+                        "method {w:?}: expected gradient, projected or armijo"
+                    ))
+                })?
+            }
+            Some(w) => return Err(r.error(format!("expected `method` or the end, found `{w}`"))),
+        };
         r.finish()?;
         let planner = PlantPlanner {
             iterations,
             learning_rate,
             warm_start,
+            method,
         };
 
         let mut inits = Vec::new();
@@ -348,13 +394,17 @@ impl PlantTrace {
             write!(out, " {name} {}", hex64(*x))?;
         }
         writeln!(out)?;
-        writeln!(
+        write!(
             out,
             "planner iterations {} learning_rate {} warm_start {}",
             p.iterations,
             hex(p.learning_rate),
             p.warm_start
         )?;
+        if p.method != PlannerMethod::Gradient {
+            write!(out, " method {}", p.method.name())?;
+        }
+        writeln!(out)?;
         for u in &self.inits {
             writeln!(out, "init{}", words(u))?;
         }

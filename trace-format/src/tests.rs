@@ -537,6 +537,7 @@ fn plant_sample() -> PlantTrace {
             iterations: 50,
             learning_rate: 20.0,
             warm_start: true,
+            method: PlannerMethod::Gradient,
         },
         inits: vec![vec![0.0], vec![3.0]],
         weights: vec![1.0, 0.5, -0.0],
@@ -605,6 +606,46 @@ fn a_plant_trace_is_written_as_documented_and_round_trips() {
     assert_eq!(
         PlantTrace::parse(&empty.to_text("x")).expect("parses"),
         empty
+    );
+}
+
+#[test]
+fn a_plant_trace_names_a_method_other_than_the_papers_and_reads_it_back() {
+    let mut t = plant_sample();
+    for m in [PlannerMethod::Projected, PlannerMethod::Armijo] {
+        t.planner.method = m;
+        let text = t.to_text("test");
+        assert!(
+            text.contains(&format!("warm_start true method {}\n", m.name())),
+            "{text}"
+        );
+        assert_eq!(PlantTrace::parse(&text).expect("parses"), t);
+    }
+    // The paper's method is not named: a trace without a method reads as gradient.
+    assert!(!PLANT_TEXT.contains("method"));
+    plant_rejects(
+        "warm_start true",
+        "warm_start true method newton",
+        12,
+        "method \"newton\": expected gradient, projected or armijo",
+    );
+    plant_rejects(
+        "warm_start true",
+        "warm_start true method",
+        12,
+        "missing method",
+    );
+    plant_rejects(
+        "warm_start true",
+        "warm_start true steps 3",
+        12,
+        "expected `method` or the end, found `steps`",
+    );
+    plant_rejects(
+        "warm_start true",
+        "warm_start true method armijo x",
+        12,
+        "unexpected `x`",
     );
 }
 

@@ -78,6 +78,7 @@ impl CartPole {
 
 impl Dynamics<4, 1> for CartPole {
     /// State `[x, x_dot, theta, theta_dot]`, control `[force]`.
+    #[inline(always)]
     fn step<M: Math>(&self, s: &SVector<M::R, 4>, u: &SVector<M::R, 1>) -> SVector<M::R, 4> {
         let c = |v: f64| M::R::lit(v);
         let (x, xd, th, thd) = (s[0], s[1], s[2], s[3]);
@@ -144,6 +145,7 @@ impl<R: Real> AutoCost<R, 4, 1, 6> for SwingUp {
         Ok(())
     }
 
+    #[inline(always)]
     fn features<T: Lift<R>, M: Math<R = T>>(
         &self,
         _: &(),

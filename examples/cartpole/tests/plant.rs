@@ -17,6 +17,7 @@ fn automatic_derivatives_pass_the_gradient_check_with_the_clamp_active() {
         learning_rate: 1.0,
         inits: mpc_core::heapless::Vec::from_array([SVector::from([0.0])]),
         warm_start: false,
+        method: mpc_core::Method::Gradient,
     };
     let mut planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, HORIZON, Libm64> =
         Mpc::new(Auto(p), AutoFeatures(SwingUp(p)), config);

@@ -9,7 +9,7 @@
 
 use super::features::{features, AgentPosition, FeatureParams};
 use super::model::{advance, Control, Model, State};
-use super::{Agent, Driving};
+use super::{predict_others, Agent, Driving};
 use crate::autodiff::{Auto, AutoCost, AutoFeatures, Dynamics, Lift};
 use crate::error::Error;
 use crate::math::{DefaultMath, Math};
@@ -64,8 +64,23 @@ macro_rules! auto_driving {
     ($($l:literal => $f:literal),*) => {$(
         impl<R: Real, const N: usize> AutoCost<R, 4, 2, $f> for AutoDriving<$l, N> {
             type Context<'a> = [Agent<'a, R>; N];
-            type Stage = [AgentPosition<R>; N];
-            const STAGE: [AgentPosition<R>; N] = <Driving<$l, N> as Cost<R, Model<R>>>::STAGE;
+            /// The other cars at the predicted step, and the features' constants (the
+            /// same at every step: prepared once per control step, as the hand-written
+            /// cost's `params`, instead of at every evaluation).
+            type Stage = ([AgentPosition<R>; N], FeatureParams<$l, R>);
+            const STAGE: Self::Stage = (
+                <Driving<$l, N> as Cost<R, Model<R>>>::STAGE,
+                FeatureParams {
+                    lanes: [R::ZERO; $l],
+                    v_target: R::ZERO,
+                    speed_cap: R::ZERO,
+                    inv_dx: R::ZERO,
+                    inv_dy: R::ZERO,
+                    edge_start: R::ZERO,
+                    edge_width: R::ZERO,
+                    edge_inv_s: R::ZERO,
+                },
+            );
             const NAMES: [&'static str; $f] = {
                 let mut names = [""; $f];
                 let mut i = 0;
@@ -85,20 +100,42 @@ macro_rules! auto_driving {
                 &self,
                 context: &[Agent<'_, R>; N],
                 t: u32,
-                stages: &mut [[AgentPosition<R>; N]],
+                stages: &mut [Self::Stage],
             ) -> Result<(), Error> {
-                self.driving.prepare::<M>(&self.model.cast(), context, t, stages)
+                let model: Model<R> = self.model.cast();
+                let params = FeatureParams::<$l, R>::new(&model);
+                for stage in stages.iter_mut() {
+                    stage.1 = params;
+                }
+                predict_others::<M, R, _, N>(
+                    self.driving.plan_indexing,
+                    &model,
+                    context,
+                    t,
+                    stages,
+                    |s| &mut s.0,
+                )
             }
 
             #[inline(always)]
             fn features<T: Lift<R>, M: Math<R = T>>(
                 &self,
-                stage: &[AgentPosition<R>; N],
+                stage: &Self::Stage,
                 x: &SVector<T, 4>,
                 _u: &SVector<T, 2>,
             ) -> SVector<T, $f> {
-                let params = FeatureParams::<$l, T>::new(&self.model.cast());
-                let others = stage.map(|o| AgentPosition { px: T::lift(o.px), py: T::lift(o.py), p: T::lift(o.p) });
+                let (others, p) = stage;
+                let params = FeatureParams::<$l, T> {
+                    lanes: p.lanes.map(T::lift),
+                    v_target: T::lift(p.v_target),
+                    speed_cap: T::lift(p.speed_cap),
+                    inv_dx: T::lift(p.inv_dx),
+                    inv_dy: T::lift(p.inv_dy),
+                    edge_start: T::lift(p.edge_start),
+                    edge_width: T::lift(p.edge_width),
+                    edge_inv_s: T::lift(p.edge_inv_s),
+                };
+                let others = others.map(|o| AgentPosition { px: T::lift(o.px), py: T::lift(o.py), p: T::lift(o.p) });
                 let x = State::new(x[0], x[1], x[2], x[3]);
                 let v = features::<M, $l>(&params, &x, M::sincos(x.h), &others, self.driving.collision).value;
                 let mut out = SVector::<T, $f>::from_element(T::ZERO);

@@ -87,6 +87,7 @@ impl Config<f32> {
                 Control::new(0.0, 0.65),
             ]),
             warm_start: false,
+            method: crate::mpc::Method::Gradient,
         }
     }
 }
@@ -359,6 +360,48 @@ fn wrap_heading<R: Real>(x: State<R>) -> State<R> {
     } else {
         x
     }
+}
+
+/// The other cars' positions at the predicted steps `t + 1 ..= t + stages.len()`,
+/// written to `row(stage)` of each stage, predicted with zero friction and no clamp;
+/// checks what it reads of them.
+pub(crate) fn predict_others<M: Math<R = R>, R: Real, S, const N: usize>(
+    plan_indexing: PlanIndexing,
+    plant: &Model<R>,
+    others: &[Agent<'_, R>; N],
+    t: u32,
+    stages: &mut [S],
+    row: impl Fn(&mut S) -> &mut [AgentPosition<R>; N],
+) -> Result<(), Error> {
+    for (j, agent) in others.iter().enumerate() {
+        if !agent.state.is_finite() {
+            return Err(Error::NonFiniteAgent);
+        }
+        let p = agent.probability;
+        if !(p >= R::ZERO && p <= R::ONE) {
+            return Err(Error::InvalidProbability);
+        }
+        let mut x = wrap_heading(agent.state);
+        for (i, stage) in stages.iter_mut().enumerate() {
+            let index = match plan_indexing {
+                PlanIndexing::FromStart => i,
+                PlanIndexing::FromNow => (t as usize).saturating_add(i),
+            };
+            let u = agent.plan.get(index).copied().unwrap_or_default();
+            if !u.is_finite() {
+                return Err(Error::NonFiniteAgentPlan);
+            }
+            x = advance(plant, &x, M::sincos(x.h), &u, R::ZERO, false).0;
+            if let Some(slot) = row(stage).get_mut(j) {
+                *slot = AgentPosition {
+                    px: x.px,
+                    py: x.py,
+                    p,
+                };
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

@@ -81,6 +81,7 @@ pub fn config() -> Config<f32, SVector<f32, 1>> {
         learning_rate: 0.5,
         inits: heapless::Vec::from_array([SVector::from([0.0])]),
         warm_start: false,
+        method: mpc_core::Method::Gradient,
     }
 }
 

@@ -1,0 +1,188 @@
+//! Cortex-M4F instructions per control step, hand-written against automatic derivatives.
+//!
+//! Runs under QEMU's `netduinoplus2` (STM32F405) with `-icount shift=0`, where SysTick
+//! counts instructions (the firmware's clock, `firmware/src/instructions.rs`), and
+//! prints one line per planner:
+//!
+//! ```text
+//! <id> <instructions per step> <first control in millionths>
+//! ```
+//!
+//! The planners, all with mixed math (micromath `sin`/`cos`, libm `exp`):
+//!
+//! - `car_hand`: the paper's scenario 1 (`K = 5`, 3 lanes, 1 car, 3 × 100 gradient
+//!   steps) from its nominal start with its true weights, the car's own derivatives;
+//! - `car_auto`: the same step with the car forced through the automatic derivatives
+//!   (`mpc_core::driving::auto::AutoPlanner`);
+//! - `cartpole_hand`: the cart-pole swing-up's step (`K = 20`, 3 × 50 gradient steps)
+//!   from hanging down with the true weights, derivatives written by hand
+//!   (`benches/support/cartpole_hand.rs`);
+//! - `cartpole_auto`: the same step with the cart-pole example's automatic derivatives;
+//! - `cartpole_auto_armijo`: that planner with `Method::Armijo`, step 1 N.
+//!
+//! `bash benches/m4f/run.sh` builds and runs it. Each figure is the mean over
+//! [`STEPS`] steps from the same input (the work per step does not depend on the data
+//! but for the car's `exp` calls, which are the same here each time).
+#![no_std]
+#![no_main]
+
+#[path = "../../support/cartpole_hand.rs"]
+mod cartpole_hand;
+#[path = "../../../firmware/src/instructions.rs"]
+#[allow(dead_code)]
+mod instructions;
+
+use cartpole::{CartPole, SwingUp};
+use cartpole_hand::{HandCartPole, HandSwingUp};
+use core::f32::consts::{FRAC_PI_2, PI};
+use cortex_m as _;
+use cortex_m_rt::entry;
+use cortex_m_semihosting::{debug, hprintln};
+use instructions::Clock;
+use mpc_core::driving::auto::{AutoCar, AutoDriving, AutoPlanner};
+use mpc_core::{
+    Agent, Auto, AutoFeatures, Config, Driving, Method, Mixed, Model, Mpc, Observation, Planner,
+    SVector, State, Weights,
+};
+
+/// Steps measured per planner.
+const STEPS: u64 = 3;
+
+type CarHand = Planner<5, 3, 1, Mixed>;
+type CarAuto = AutoPlanner<5, 3, 1, 7, Mixed>;
+type PoleAuto = Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 20, Mixed>;
+type PoleHand = Mpc<HandCartPole<f32>, HandSwingUp, 20, Mixed>;
+
+/// The cart-pole swing-up's planner settings (`examples/cartpole/scenarios`), with
+/// `method` and its step parameter.
+fn pole_config(method: Method, step: f32) -> Config<f32, SVector<f32, 1>> {
+    Config {
+        iterations: 50,
+        learning_rate: step,
+        inits: heapless::Vec::from_array([
+            SVector::from([0.0]),
+            SVector::from([3.0]),
+            SVector::from([-3.0]),
+        ]),
+        warm_start: false,
+        method,
+    }
+}
+
+/// `x` in millionths, rounded (integer output keeps float formatting out of flash).
+fn micro(x: f32) -> i32 {
+    let s = x * 1e6;
+    (if s < 0.0 { s - 0.5 } else { s + 0.5 }) as i32
+}
+
+/// Mean instructions of `STEPS` calls of `f`, and the control of the last.
+fn measure(clock: &Clock, mut f: impl FnMut() -> f32) -> (u64, f32) {
+    let mut u = f();
+    let start = clock.ticks();
+    for _ in 0..STEPS {
+        u = f();
+    }
+    let ticks = clock.ticks().saturating_sub(start);
+    (instructions::instructions(ticks) / STEPS, u)
+}
+
+#[entry]
+fn main() -> ! {
+    static mut CAR_HAND: Option<CarHand> = None;
+    static mut CAR_AUTO: Option<CarAuto> = None;
+    static mut POLE_AUTO: Option<PoleAuto> = None;
+    static mut POLE_HAND: Option<PoleHand> = None;
+
+    let Some(cp) = cortex_m::Peripherals::take() else {
+        debug::exit(debug::EXIT_FAILURE);
+        loop {
+            cortex_m::asm::wfi();
+        }
+    };
+    let clock = Clock::start(cp.SYST);
+    let (expected, counted) = instructions::check(&clock);
+    if !instructions::valid(expected, counted) {
+        hprintln!("counter check failed: {} against {}", counted, expected);
+        debug::exit(debug::EXIT_FAILURE);
+    }
+
+    // Scenario 1 from its nominal start, with its true weights.
+    let model = Model::paper(1.0);
+    let robot = State::new(0.0, -0.9, 0.8, FRAC_PI_2);
+    let other = State::new(0.0, -0.6, 0.5, FRAC_PI_2);
+    let weights = Weights::new(5.0, [0.0, 0.0, 0.0], 6.0, 50.0, 50.0);
+    let obs = Observation {
+        t: 0,
+        robot,
+        others: [Agent::constant_velocity(other)],
+    };
+    let car = CAR_HAND.insert(Planner::new(model, Driving::paper(), Config::paper()));
+    let (n, u) = measure(&clock, || {
+        car.step(&obs, &weights).unwrap_or_else(|f| f.control).acc
+    });
+    hprintln!("car_hand {} {}", n, micro(u));
+
+    let m64 = model.cast::<f64>();
+    let cost = AutoFeatures(AutoDriving {
+        model: m64,
+        driving: Driving::paper(),
+    });
+    let auto = CAR_AUTO.insert(Mpc::new(
+        Auto(AutoCar(m64)),
+        cost,
+        Config::paper().cast_to(),
+    ));
+    let x0 = SVector::from(robot.to_array());
+    let w = SVector::<f32, 7>::from_iterator(weights.iter());
+    let others = [Agent::constant_velocity(other)];
+    let (n, u) = measure(&clock, || {
+        auto.plan(&x0, &others, 0, &w).unwrap_or_else(|f| f.control)[0]
+    });
+    hprintln!("car_auto {} {}", n, micro(u));
+
+    // The swing-up from hanging down, with its true weights.
+    let p = CartPole::CLASSIC;
+    let x0 = SVector::from([0.0f32, 0.0, PI, 0.0]);
+    let w = SVector::from([1.0f32, 0.1, 0.01, 1.0, 0.0, 0.0]);
+    let hand = POLE_HAND.insert(Mpc::new(
+        HandCartPole::new(&p),
+        HandSwingUp,
+        pole_config(Method::Gradient, 20.0),
+    ));
+    let (n, u) = measure(&clock, || {
+        hand.plan(&x0, &(), 0, &w).unwrap_or_else(|f| f.control)[0]
+    });
+    hprintln!("cartpole_hand {} {}", n, micro(u));
+
+    let auto = POLE_AUTO.insert(Mpc::new(
+        Auto(p),
+        AutoFeatures(SwingUp(p)),
+        pole_config(Method::Gradient, 20.0),
+    ));
+    let (n, u) = measure(&clock, || {
+        auto.plan(&x0, &(), 0, &w).unwrap_or_else(|f| f.control)[0]
+    });
+    hprintln!("cartpole_auto {} {}", n, micro(u));
+
+    // The same planner with the Armijo method (step 1 N).
+    auto.set_config(pole_config(Method::Armijo, 1.0));
+    let (n, u) = measure(&clock, || {
+        auto.plan(&x0, &(), 0, &w).unwrap_or_else(|f| f.control)[0]
+    });
+    hprintln!("cartpole_auto_armijo {} {}", n, micro(u));
+
+    debug::exit(debug::EXIT_SUCCESS);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
+
+/// Reports the panic on the host's stderr and exits with failure.
+#[panic_handler]
+fn panic(info: &core::panic::PanicInfo<'_>) -> ! {
+    cortex_m_semihosting::heprintln!("panic: {}", info);
+    debug::exit(debug::EXIT_FAILURE);
+    loop {
+        cortex_m::asm::wfi();
+    }
+}
