@@ -5,10 +5,15 @@
 //! ids with `_mixed` (micromath `sin`/`cos`, libm `exp`) and `_fast` (micromath
 //! everywhere) measure the other choices in the same run.
 //!
-//! `cartpole_swingup` is one step of the cart-pole example (any plant benches this way).
+//! `cartpole_swingup` is one step of the cart-pole example (any plant benches this way),
+//! and `cartpole_swingup_hand` the same step with the cart-pole's derivatives written by
+//! hand (`benches/support/cartpole_hand.rs`, the baseline of the automatic ones).
 //! `finite_horizon_autodiff` is the `finite_horizon` step (libm) with the car forced
 //! through automatic derivatives (`mpc_core::driving::auto::AutoPlanner`: dual numbers
 //! instead of the hand-written pull-back), to measure what they cost.
+
+#[path = "support/cartpole_hand.rs"]
+mod cartpole_hand;
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
@@ -105,9 +110,47 @@ fn cartpole(group: &mut BenchmarkGroup<'_, WallTime>) {
         .map(|x| *x as f32)
         .collect();
     let w = SVector::<f32, 6>::from_iterator(w);
-    assert!(planner.plan(&x0, &(), 0, &w).is_ok());
+    let u = planner.plan(&x0, &(), 0, &w).expect("a control");
     group.bench_function("cartpole_swingup", |b| {
         b.iter(|| planner.plan(black_box(&x0), &(), 0, black_box(&w)))
+    });
+    let config = file.config().expect("config");
+    let mut hand: Mpc<cartpole_hand::HandCartPole<f32>, cartpole_hand::HandSwingUp, HORIZON, Libm> =
+        Mpc::new(
+            cartpole_hand::HandCartPole::new(&file.plant),
+            cartpole_hand::HandSwingUp,
+            config,
+        );
+    // The hand-written derivatives are exact: central differences agree.
+    let mut check: Mpc<
+        cartpole_hand::HandCartPole<f64>,
+        cartpole_hand::HandSwingUp,
+        HORIZON,
+        mpc_core::Libm64,
+    > = Mpc::new(
+        cartpole_hand::HandCartPole::new(&file.plant),
+        cartpole_hand::HandSwingUp,
+        config.cast_to(),
+    );
+    let ranges = mpc_core::check::Ranges {
+        state: (
+            SVector::from([-2.0, -2.0, -4.0, -6.0]),
+            SVector::from([2.0, 2.0, 4.0, 6.0]),
+        ),
+        control: (SVector::from([-5.0]), SVector::from([5.0])),
+    };
+    let w64 = w.cast::<f64>();
+    let report =
+        mpc_core::check::check_gradient(&mut check, &(), &w64, &ranges, 20, 1).expect("a check");
+    assert!(
+        report.max_error < 1e-6 && report.compared > 300,
+        "{report:?}"
+    );
+    // The same step as `cartpole_swingup` up to rounding.
+    let h = hand.plan(&x0, &(), 0, &w).expect("a control");
+    assert!((u[0] - h[0]).abs() <= 1e-3, "{u} against {h}");
+    group.bench_function("cartpole_swingup_hand", |b| {
+        b.iter(|| hand.plan(black_box(&x0), &(), 0, black_box(&w)))
     });
 }
 

@@ -182,7 +182,7 @@ pub use heapless;
 pub use math::{DefaultMath, Libm, Libm64, Math, MathName};
 #[cfg(feature = "micromath")]
 pub use math::{Fast, Mixed};
-pub use mpc::{Config, CostGradient, Method, Mpc, StepInfo, ARMIJO_TRIALS, MAX_INITS};
+pub use mpc::{Config, CostGradient, Method, Mpc, StepInfo, MAX_INITS};
 pub use nalgebra::{SMatrix, SVector};
 pub use plant::{Cost, Plant, StageEval};
 pub use real::Real;

@@ -20,9 +20,6 @@ use crate::vector::{normalized, Vector};
 /// The most initializations a configuration can hold (a warm start comes on top).
 pub const MAX_INITS: usize = 8;
 
-/// Most trial steps of one [`Method::Armijo`] iteration.
-pub const ARMIJO_TRIALS: u32 = 8;
-
 /// The sufficient decrease an [`Method::Armijo`] trial must reach: this fraction of the
 /// decrease the gradient predicts.
 const ARMIJO_SIGMA: f64 = 1e-4;
@@ -54,13 +51,14 @@ pub enum Method {
     /// Projected gradient with Armijo backtracking on the predicted cost, a step rule
     /// that does not depend on the cost's scale. `learning_rate` is the largest control
     /// change of the first trial step, in the control's own units: the first step
-    /// length is `learning_rate / max|g|`. A trial `u' = P(u - a g)` is taken when its
-    /// cost is at most `J(u) - 1e-4 g . (u - u')`; otherwise `a` is halved, at most
-    /// [`ARMIJO_TRIALS`] times per iteration. A step taken at its first trial doubles
-    /// `a` for the next iteration, so the step length adapts in both directions. An
-    /// iteration whose trials all fail ends the initialization's search (the plan is
-    /// stationary to within rounding). Worst case per initialization: `1 +
-    /// iterations * ARMIJO_TRIALS` forward passes and `1 + iterations` reverse passes.
+    /// length is `learning_rate / max|g|`. Each of the `iterations` is one trial step
+    /// `u' = P(u - a g)`: taken when its cost is at most `J(u) - 1e-4 g . (u - u')`
+    /// (then a reverse pass gives the gradient there), otherwise `a` is halved. A step
+    /// taken without a failed trial before it doubles `a`, so the step length adapts in
+    /// both directions, by a factor of two per trial. Per initialization exactly
+    /// `1 + iterations` forward passes and at most `1 + iterations` reverse passes (one
+    /// fewer per failed trial): the same worst case as [`Method::Gradient`] plus one
+    /// reverse pass.
     Armijo = 2,
 }
 
@@ -134,6 +132,22 @@ impl<R: Real, U: Vector<R>> Config<R, U> {
             return Err(Error::NoInitializations);
         }
         Ok(())
+    }
+
+    /// The most forward and reverse passes over the horizon one control step runs
+    /// (each pass `K` steps of the plant and evaluations of the cost, or `K`
+    /// pull-backs): what prices a configuration's work per step. With the warm start
+    /// on, one more initialization. Saturates at `u32::MAX`.
+    pub fn worst_case_passes(&self) -> (u32, u32) {
+        let starts = u32::try_from(self.inits.len())
+            .unwrap_or(u32::MAX)
+            .saturating_add(u32::from(self.warm_start));
+        let n = self.iterations;
+        let (f, r) = match self.method {
+            Method::Gradient | Method::Projected => (n.saturating_add(1), n),
+            Method::Armijo => (n.saturating_add(1), n.saturating_add(1)),
+        };
+        (starts.saturating_mul(f), starts.saturating_mul(r))
     }
 
     /// The same configuration in another number type (and control vector type `V`).
@@ -647,36 +661,33 @@ where
         return cost;
     }
     let mut step = config.learning_rate / gmax;
+    // Whether no trial has failed since the last step taken (or the start).
+    let mut fresh = true;
     for _ in 0..config.iterations {
-        let mut taken = false;
-        for attempt in 0..ARMIJO_TRIALS {
-            // u' = P(u - a g) and the decrease the gradient predicts, g . (u - u').
-            let mut predicted = zero;
-            for ((t, u), g) in trial.iter_mut().zip(bufs.u.iter()).zip(grad.iter()) {
-                *t = *u;
-                t.sub_scaled(step, g);
-                project_one(t, lo, hi);
-                let mut d = *u;
-                d.sub_scaled(M::R::ONE, t);
-                predicted += g.dot(&d);
-            }
-            let c = pass.forward::<M, true>(&trial, bufs.tape, bufs.dx, bufs.du);
-            if c <= cost - sigma * predicted {
-                cost = c;
-                *bufs.u = trial;
-                // The tape is the trial's: the gradient at the new plan.
-                pass.backward(bufs.tape, bufs.dx, bufs.du);
-                grad = *bufs.du;
-                if attempt == 0 {
-                    step *= two;
-                }
-                taken = true;
-                break;
-            }
-            step *= half;
+        // u' = P(u - a g) and the decrease the gradient predicts, g . (u - u').
+        let mut predicted = zero;
+        for ((t, u), g) in trial.iter_mut().zip(bufs.u.iter()).zip(grad.iter()) {
+            *t = *u;
+            t.sub_scaled(step, g);
+            project_one(t, lo, hi);
+            let mut d = *u;
+            d.sub_scaled(M::R::ONE, t);
+            predicted += g.dot(&d);
         }
-        if !taken {
-            break;
+        let c = pass.forward::<M, true>(&trial, bufs.tape, bufs.dx, bufs.du);
+        if c <= cost - sigma * predicted {
+            cost = c;
+            *bufs.u = trial;
+            // The tape is the trial's: the gradient at the new plan.
+            pass.backward(bufs.tape, bufs.dx, bufs.du);
+            grad = *bufs.du;
+            if fresh {
+                step *= two;
+            }
+            fresh = true;
+        } else {
+            step *= half;
+            fresh = false;
         }
     }
     cost
@@ -981,10 +992,22 @@ mod tests {
         // One initialization: `iterations + 1` forward passes of K steps.
         assert_eq!(counted(Method::Gradient, 0.5), K * (iterations + 1));
         assert_eq!(counted(Method::Projected, 0.5), K * (iterations + 1));
-        let worst = K * (1 + iterations * ARMIJO_TRIALS);
         for step in [1e-6f32, 0.5, 1e6] {
-            let n = counted(Method::Armijo, step);
-            assert!(n <= worst && n >= K, "step {step}: {n} steps of the plant");
+            assert_eq!(
+                counted(Method::Armijo, step),
+                K * (iterations + 1),
+                "step {step}"
+            );
+        }
+        for method in Method::ALL {
+            let config = planner(method, 0.5, 0.0, 1.0).config().clone();
+            let (f, r) = config.worst_case_passes();
+            assert_eq!(f, iterations + 1, "{method:?}");
+            assert_eq!(
+                r,
+                iterations + u32::from(method == Method::Armijo),
+                "{method:?}"
+            );
         }
     }
 

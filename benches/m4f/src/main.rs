@@ -171,10 +171,112 @@ fn main() -> ! {
     });
     hprintln!("cartpole_auto_armijo {} {}", n, micro(u));
 
+    // The cost model's calibration: the same planners with other settings, each line
+    // `model <plant> <method> <iterations> <inits> <forward passes> <reverse passes>
+    // <instructions per step>` (the passes are the configuration's worst case, what
+    // `Config::worst_case_passes` gives). The car's lines are `measure`: its work
+    // depends on the data (the collision bump and the road edge call `exp` only where
+    // they are non-zero, so the initializations that steer off the road cost more), and
+    // a model in passes alone does not describe it.
+    // From off the hanging equilibrium, where no initialization's gradient is zero (at
+    // the equilibrium Armijo stops the zero force's search at once: less than its
+    // worst case).
+    let x1 = SVector::from([0.0f32, 0.0, PI - 0.3, 0.0]);
+    for (method, iterations, inits) in CALIBRATION {
+        let config = with_inits(pole_config(method, step_of(method)), iterations, inits);
+        let (f, r) = config.worst_case_passes();
+        auto.set_config(config);
+        let (n, _) = measure(&clock, || {
+            auto.plan(&x1, &(), 0, &w).unwrap_or_else(|f| f.control)[0]
+        });
+        hprintln!(
+            "model cartpole {} {} {} {} {} {}",
+            method.name(),
+            iterations,
+            inits,
+            f,
+            r,
+            n
+        );
+    }
+    let mut auto = CAR_AUTO.as_mut();
+    for (method, iterations, inits) in CALIBRATION {
+        let mut config = Config::paper();
+        config.method = method;
+        config.learning_rate = if method == Method::Armijo { 0.5 } else { 0.1 };
+        config.iterations = iterations;
+        config.inits.truncate(inits);
+        let (f, r) = config.worst_case_passes();
+        car.set_config(config.clone());
+        let (n, _) = measure(&clock, || {
+            car.step(&obs, &weights).unwrap_or_else(|f| f.control).acc
+        });
+        hprintln!(
+            "measure car {} {} {} {} {} {}",
+            method.name(),
+            iterations,
+            inits,
+            f,
+            r,
+            n
+        );
+        if let Some(auto) = auto.as_deref_mut() {
+            auto.set_config(config.cast_to());
+            let x0 = SVector::from(robot.to_array());
+            let w = SVector::<f32, 7>::from_iterator(weights.iter());
+            let others = [Agent::constant_velocity(other)];
+            let (n, _) = measure(&clock, || {
+                auto.plan(&x0, &others, 0, &w).unwrap_or_else(|f| f.control)[0]
+            });
+            hprintln!(
+                "measure car_auto {} {} {} {} {} {}",
+                method.name(),
+                iterations,
+                inits,
+                f,
+                r,
+                n
+            );
+        }
+    }
+
     debug::exit(debug::EXIT_SUCCESS);
     loop {
         cortex_m::asm::wfi();
     }
+}
+
+/// The settings the cost model is calibrated and checked on: `(method, iterations,
+/// initializations)`.
+const CALIBRATION: [(Method, u32, usize); 8] = [
+    (Method::Gradient, 10, 1),
+    (Method::Gradient, 40, 1),
+    (Method::Gradient, 10, 3),
+    (Method::Gradient, 40, 3),
+    (Method::Projected, 25, 2),
+    (Method::Armijo, 10, 1),
+    (Method::Armijo, 30, 3),
+    (Method::Armijo, 60, 2),
+];
+
+/// The step parameter each method is run with.
+fn step_of(method: Method) -> f32 {
+    if method == Method::Armijo {
+        1.0
+    } else {
+        20.0
+    }
+}
+
+/// `config` with `iterations` and the first `inits` of its initializations.
+fn with_inits(
+    mut config: Config<f32, SVector<f32, 1>>,
+    iterations: u32,
+    inits: usize,
+) -> Config<f32, SVector<f32, 1>> {
+    config.iterations = iterations;
+    config.inits.truncate(inits);
+    config
 }
 
 /// Reports the panic on the host's stderr and exits with failure.
