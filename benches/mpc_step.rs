@@ -119,7 +119,7 @@ fn cartpole(group: &mut BenchmarkGroup<'_, WallTime>) {
         Mpc::new(
             cartpole_hand::HandCartPole::new(&file.plant),
             cartpole_hand::HandSwingUp,
-            config,
+            config.clone(),
         );
     // The hand-written derivatives are exact: central differences agree.
     let mut check: Mpc<

@@ -4,12 +4,14 @@
 //!
 //! All a plant needs here: its planner type, the checks that the trace is one of this
 //! planner's and was recorded with the baked weights (`cartpole::tuned`, which the
-//! program flies), and a `static` planner built from the generated constants; the
-//! replay is src/plant.rs.
+//! program flies: the swing-up's, or the budget planner's for a copy of
+//! `cartpole-swingup-budget`), and a `static` planner built from the generated
+//! constants (the trace's planner settings, its method included); the replay is
+//! src/plant.rs.
 
 use crate::plant::{self, Recorded};
 use crate::same;
-use cartpole::tuned::CARTPOLE_SWINGUP;
+use cartpole::tuned::{CARTPOLE_SWINGUP, CARTPOLE_SWINGUP_BUDGET};
 use cartpole::{CartPole, SwingUp, FEATURES, HORIZON};
 use cortex_m_rt::entry;
 use mpc_core::{Auto, AutoFeatures, DefaultMath, MathName, Mpc, SVector};
@@ -63,11 +65,36 @@ const _: () = {
     );
 };
 
+/// Whether `name` starts with `prefix`, at compile time.
+const fn starts_with(name: &str, prefix: &str) -> bool {
+    let (n, p) = (name.as_bytes(), prefix.as_bytes());
+    if n.len() < p.len() {
+        return false;
+    }
+    let mut i = 0;
+    while i < p.len() {
+        if n[i] != p[i] {
+            return false;
+        }
+        i += 1;
+    }
+    true
+}
+
+/// The baked weights of the trace's scenario: `CARTPOLE_SWINGUP_BUDGET` for a copy of
+/// `cartpole-swingup-budget` (the planner chosen for the M4F budget), else
+/// `CARTPOLE_SWINGUP`.
+const BAKED: [f32; 6] = if starts_with(trace::SCENARIO, "cartpole-swingup-budget") {
+    CARTPOLE_SWINGUP_BUDGET
+} else {
+    CARTPOLE_SWINGUP
+};
+
 /// Whether the trace's weights are the baked ones, bit for bit, at compile time.
 const fn same_weights() -> bool {
     let mut i = 0;
     while i < FEATURES.len() {
-        if trace::WEIGHTS.data.0[0][i].to_bits() != CARTPOLE_SWINGUP[i].to_bits() {
+        if trace::WEIGHTS.data.0[0][i].to_bits() != BAKED[i].to_bits() {
             return false;
         }
         i += 1;
@@ -79,12 +106,12 @@ const fn same_weights() -> bool {
 // trace must have been recorded with them, or the check would compare two controllers.
 const _: () = assert!(
     same_weights(),
-    "the trace was recorded with other weights than cartpole::tuned::CARTPOLE_SWINGUP: \
+    "the trace was recorded with other weights than its scenario's in cartpole::tuned: \
      re-record it with `firmware/check.sh --update-traces` after `cartpole-tuner bake`"
 );
 
 /// The weights the firmware plans with: the baked ones.
-const WEIGHTS: SVector<f32, 6> = plant::vector(CARTPOLE_SWINGUP);
+const WEIGHTS: SVector<f32, 6> = plant::vector(BAKED);
 
 #[entry]
 fn main() -> ! {
