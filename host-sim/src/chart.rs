@@ -2,7 +2,7 @@
 //! cleanly, tick positions and labels (integer axes get integer labels), and a legend
 //! drawn as a row of swatches outside the plotting area.
 //!
-//! host-sim's [`crate::plot`] and [`crate::series`] and the tuner's report plots use
+//! host-sim's [`crate::car::plot`] and [`crate::series`] and the tuner's report plots use
 //! them; a new plot should too, so that every picture reads the same way.
 //!
 //! **Why even font sizes.** plotters' `ab_glyph` text rasterizer places each glyph
@@ -16,6 +16,9 @@
 
 use plotters::coord::Shift;
 use plotters::prelude::*;
+use plotters::style::register_font;
+use std::fmt;
+use std::sync::OnceLock;
 
 /// The smallest text size to ask plotters for, at a picture's natural size (tick
 /// labels, notes): an em of 12.9 pixels ([`em_px`]).
@@ -271,6 +274,126 @@ pub fn svg_texts(svg: &str) -> Vec<SvgText> {
         .collect()
 }
 
+/// Why a figure could not be drawn.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum PlotError {
+    /// The path does not end in `.svg` or `.png`; the extension found (empty if none).
+    UnknownFormat(String),
+    /// There were no panels to draw.
+    NoPanels,
+    /// The requested picture size has a zero side.
+    ZeroSize,
+    /// A panel cannot be drawn.
+    BadPanel {
+        /// The panel's title.
+        title: String,
+        /// What is wrong with it.
+        problem: String,
+    },
+    /// PNG text needs a TrueType font and none of these could be read.
+    NoFont {
+        /// The files tried, in order.
+        tried: Vec<String>,
+    },
+    /// Drawing or writing the file failed.
+    Draw(String),
+}
+
+impl fmt::Display for PlotError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            PlotError::UnknownFormat(ext) if ext.is_empty() => write!(
+                f,
+                "the picture's file name has no extension: use .svg or .png"
+            ),
+            PlotError::UnknownFormat(ext) => {
+                write!(f, "cannot draw a `.{ext}` picture: use .svg or .png")
+            }
+            PlotError::NoPanels => write!(f, "nothing to draw: no panels"),
+            PlotError::ZeroSize => write!(f, "the picture's width and height must be positive"),
+            PlotError::BadPanel { title, problem } => write!(f, "panel `{title}`: {problem}"),
+            PlotError::NoFont { tried } => write!(
+                f,
+                "PNG text needs a TrueType font and none was found (tried {}); install one \
+                 (Debian: apt-get install fonts-dejavu-core), name one in ${FONT_ENV}, \
+                 or draw SVG instead",
+                tried.join(", ")
+            ),
+            PlotError::Draw(e) => write!(f, "drawing failed: {e}"),
+        }
+    }
+}
+
+impl std::error::Error for PlotError {}
+
+/// The environment variable that names a TrueType font file for PNG text; it is tried
+/// before [`FONT_PATHS`].
+pub const FONT_ENV: &str = "OCD_MPC_FONT";
+
+/// The font files PNG text is looked for in, in order (after [`FONT_ENV`]). The first
+/// is what Debian's `fonts-dejavu-core` installs.
+pub const FONT_PATHS: [&str; 10] = [
+    "/usr/share/fonts/truetype/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/TTF/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu-sans-fonts/DejaVuSans.ttf",
+    "/usr/share/fonts/dejavu/DejaVuSans.ttf",
+    "/usr/share/fonts/truetype/liberation/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/liberation-sans/LiberationSans-Regular.ttf",
+    "/usr/share/fonts/truetype/noto/NotoSans-Regular.ttf",
+    "/System/Library/Fonts/Supplemental/Arial.ttf",
+    "/Library/Fonts/Arial.ttf",
+    "C:\\Windows\\Fonts\\arial.ttf",
+];
+
+/// Registers a system font for text that plotters must measure or rasterize (PNG text,
+/// chart captions and axis labels), once per process (its bytes stay in memory).
+pub fn ensure_font() -> Result<(), PlotError> {
+    static FONT: OnceLock<Result<String, Vec<String>>> = OnceLock::new();
+    let found = FONT.get_or_init(|| {
+        let env = std::env::var(FONT_ENV).ok().filter(|p| !p.is_empty());
+        let paths: Vec<String> = env
+            .into_iter()
+            .chain(FONT_PATHS.iter().map(|p| (*p).to_owned()))
+            .collect();
+        register_first_font(&paths)
+    });
+    match found {
+        Ok(_) => Ok(()),
+        Err(tried) => Err(PlotError::NoFont {
+            tried: tried.clone(),
+        }),
+    }
+}
+
+/// Registers the first of `paths` that is a readable font (and its bold face beside
+/// it, if any) for [`FAMILY`]; returns its path, or else every path tried. The bytes of
+/// a registered font stay in memory for the rest of the process.
+pub(crate) fn register_first_font(paths: &[String]) -> Result<String, Vec<String>> {
+    for path in paths {
+        let Ok(bytes) = std::fs::read(path) else {
+            continue;
+        };
+        let bytes: &'static [u8] = Box::leak(bytes.into_boxed_slice());
+        if register_font(FAMILY, FontStyle::Normal, bytes).is_err() {
+            continue;
+        }
+        // The bold face beside it, if there is one (else bold falls back to normal).
+        let bold = if path.contains("-Regular") {
+            path.replace("-Regular", "-Bold")
+        } else {
+            path.replace(".ttf", "-Bold.ttf")
+        };
+        if let Ok(b) = std::fs::read(&bold) {
+            let _ = register_font(FAMILY, FontStyle::Bold, Box::leak(b.into_boxed_slice()));
+        }
+        return Ok(path.clone());
+    }
+    Err(paths.to_vec())
+}
+
+/// The font family of all text (a generic family for SVG viewers).
+pub(crate) const FAMILY: &str = "sans-serif";
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -334,7 +457,7 @@ mod tests {
 
     /// The bottom row of ink of each column range in a rendered line of text.
     fn ink_bottoms(text: &str, size: f64, spans: &[(usize, usize)]) -> Vec<usize> {
-        crate::plot::ensure_font().expect("a font for PNG text");
+        ensure_font().expect("a font for PNG text");
         let (w, h) = (200u32, 60u32);
         let mut buf = vec![255u8; (w * h * 3) as usize];
         {
@@ -356,7 +479,7 @@ mod tests {
 
     /// The column ranges of the three characters of `text` drawn at x = 4.
     fn spans(text: &str, size: f64) -> Vec<(usize, usize)> {
-        crate::plot::ensure_font().expect("a font for PNG text");
+        ensure_font().expect("a font for PNG text");
         let style = TextStyle::from(("sans-serif", size).into_font());
         let mut b = vec![0u8; 3 * 4];
         let r = BitMapBackend::with_buffer(&mut b, (2, 2)).into_drawing_area();

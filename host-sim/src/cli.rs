@@ -2,10 +2,12 @@
 //! registers: a user's crate gets the same commands for its own plant with a main of
 //! one line, `fn main() -> ExitCode { host_sim::cli::main(Registry::car().with::<MyPlant>(&[])) }`.
 
-use crate::report::{read_result_replay, read_result_weights, summary, ResultReplay, WeightSpec};
-use crate::scenario::Scenario;
+use crate::car::report::{
+    read_result_replay, read_result_weights, summary, ResultReplay, WeightSpec,
+};
+use crate::car::scenario::Scenario;
+use crate::car::world::{run, wind_sequence, MathChoice, Run};
 use crate::task::{start_seed, Registry, Task, TaskRollout, TaskRun};
-use crate::world::{run, wind_sequence, MathChoice, Run};
 use clap::{Parser, Subcommand, ValueEnum};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
@@ -796,7 +798,7 @@ fn run_command(
     let say = sayer(args);
     say(text)?;
     if let Some(path) = &args.plot {
-        let mut panels = vec![crate::plot::Panel {
+        let mut panels = vec![crate::car::plot::Panel {
             title: plan.weights_name.clone(),
             rollout: &rollout,
             wind: wind.as_deref(),
@@ -804,14 +806,14 @@ fn run_command(
         if let Some(b) = &baseline {
             panels.insert(
                 0,
-                crate::plot::Panel {
+                crate::car::plot::Panel {
                     title: "true weights".into(),
                     rollout: b,
                     wind: wind.as_deref(),
                 },
             );
         }
-        crate::plot::draw(scenario, &panels, path).map_err(|e| e.to_string())?;
+        crate::car::plot::draw(scenario, &panels, path).map_err(|e| e.to_string())?;
         say(format!("wrote {}\n", path.display()))?;
     }
     if let Some(path) = &args.json {

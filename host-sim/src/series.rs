@@ -9,10 +9,10 @@
 //! at least [`crate::chart::MIN_TEXT_PX`]).
 //!
 //! SVG (`.svg`) or PNG (`.png`); both need a TrueType font for their labels (see
-//! [`crate::plot::ensure_font`]). The same input gives the same bytes.
+//! [`crate::car::plot::ensure_font`]). The same input gives the same bytes.
 
 use crate::chart::{self, Swatch};
-use crate::plot::{ensure_font, PlotError};
+use crate::chart::{ensure_font, PlotError};
 use crate::task::{Sketch, Task, TaskRollout};
 use plotters::coord::Shift;
 use plotters::prelude::*;

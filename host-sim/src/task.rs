@@ -360,7 +360,7 @@ impl Task for Scenario {
         "car"
     }
     fn feature_names(&self) -> Vec<String> {
-        crate::report::feature_names(self)
+        crate::car::scenario::feature_names(self)
             .into_iter()
             .map(String::from)
             .collect()
@@ -700,7 +700,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
     /// settings exactly as [`PlantFile::config`] gives them to the planner.
     pub fn plant_setup(&self) -> Result<PlantSetup, String> {
         Ok(PlantSetup {
-            params: crate::trace::flat_params(&self.plant)?,
+            params: crate::params::flat_params(&self.plant)?,
             horizon: self.planner.horizon,
             planner: trace_format::PlantPlanner {
                 iterations: self.planner.iterations,

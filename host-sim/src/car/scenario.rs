@@ -17,10 +17,13 @@ use std::path::Path;
 pub const BUILTIN: [(&str, &str); 3] = [
     (
         "finite-horizon",
-        include_str!("../scenarios/finite-horizon.toml"),
+        include_str!("../../scenarios/finite-horizon.toml"),
     ),
-    ("local-opt", include_str!("../scenarios/local-opt.toml")),
-    ("replanning", include_str!("../scenarios/replanning.toml")),
+    ("local-opt", include_str!("../../scenarios/local-opt.toml")),
+    (
+        "replanning",
+        include_str!("../../scenarios/replanning.toml"),
+    ),
 ];
 
 /// Where an unrealised hypothesis car is moved when it is removed: far off the road,
@@ -246,7 +249,7 @@ impl Default for ModelSettings {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct PlannerSettings {
-    /// Horizon `K`: one of [`crate::world::HORIZONS`].
+    /// Horizon `K`: one of [`crate::car::sizes::HORIZONS`].
     pub horizon: usize,
     /// Gradient steps per initialization.
     pub iterations: u32,
@@ -362,7 +365,7 @@ pub struct Scenario {
     pub cars: Vec<AgentSpec>,
 }
 
-/// The fewest lanes a scenario may have (the dispatch in [`crate::world`]).
+/// The fewest lanes a scenario may have (the dispatch in [`crate::car::world`]).
 pub const MIN_LANES: usize = 2;
 /// The most lanes a scenario may have.
 pub const MAX_LANES: usize = 4;
@@ -520,12 +523,12 @@ impl Scenario {
         }
         start_speed("robot.start.v", &st.v, self.robot.friction, m)?;
         let p = &self.planner;
-        if !crate::world::HORIZONS.contains(&p.horizon) {
+        if !crate::car::sizes::HORIZONS.contains(&p.horizon) {
             return Err(Error::new(
                 "planner.horizon",
                 format!(
                     "must be one of {:?}, got {}",
-                    crate::world::HORIZONS,
+                    crate::car::sizes::HORIZONS,
                     p.horizon
                 ),
             ));
@@ -574,12 +577,12 @@ impl Scenario {
             finite_in("wind.mean", w.mean, -100.0, 100.0)?;
             finite_in("wind.std", w.std, 0.0, 100.0)?;
         }
-        if self.num_agents() > crate::world::MAX_AGENTS {
+        if self.num_agents() > crate::car::sizes::MAX_AGENTS {
             return Err(Error::new(
                 "cars",
                 format!(
                     "at most {} cars and hypotheses together, got {}",
-                    crate::world::MAX_AGENTS,
+                    crate::car::sizes::MAX_AGENTS,
                     self.num_agents()
                 ),
             ));
@@ -945,6 +948,13 @@ fn dist(field: &str, d: &Dist) -> Result<(), Error> {
         ));
     }
     Ok(())
+}
+
+/// The feature names of a scenario, in order.
+pub fn feature_names(scenario: &Scenario) -> Vec<&'static str> {
+    (0..scenario.num_features())
+        .map(|i| mpc_core::feature_name(scenario.lanes, i))
+        .collect()
 }
 
 /// Fixed-length lists of a scenario file (`cars[].start`, plans, `planner.inits`):

@@ -114,7 +114,7 @@ fn sizes(horizon: usize, lanes: usize, agents: usize, math: MathChoice) -> Plann
 #[test]
 fn dispatch_maps_every_built_size_and_pads_the_agents() {
     for k in HORIZONS {
-        for l in crate::scenario::MIN_LANES..=crate::scenario::MAX_LANES {
+        for l in crate::car::scenario::MIN_LANES..=crate::car::scenario::MAX_LANES {
             for (agents, n) in [(0, 1), (1, 1), (2, 2), (3, 4), (4, 4)] {
                 for math in MathChoice::ALL {
                     let got = dispatch(sizes(k, l, agents, math), Shape);

@@ -1,7 +1,13 @@
 //! Tests of the pictures.
 
+use super::agents::collisions;
+use super::heat::Scale;
+use super::pen::num;
+use super::style::*;
 use super::*;
-use crate::world::{run, Run};
+use crate::car::world::{run, Rollout, Run, Step};
+use crate::chart::register_first_font;
+use mpc_core::{features::feature_values, AgentPosition, Libm, State, Weights};
 
 fn scenario(name: &str) -> Scenario {
     Scenario::builtin(name).expect("built-in scenario")
@@ -470,7 +476,7 @@ fn a_collision_is_marked_on_the_map_and_over_time_and_only_then() {
 #[test]
 fn the_wind_is_an_arrow_with_its_strength_when_it_blows() {
     let sc = scenario("finite-horizon");
-    let wind = crate::world::wind_sequence(&sc, 3);
+    let wind = crate::car::world::wind_sequence(&sc, 3);
     let mut r = Run::new(&sc, &sc.true_weights, sc.robot.start.nominal());
     r.record = true;
     r.wind = Some(&wind);

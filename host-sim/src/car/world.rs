@@ -4,15 +4,16 @@
 //! Scenario files choose the horizon, the number of lanes and the number of cars at run
 //! time, the controller takes them as const generics; [`dispatch`], the one place that
 //! maps run-time sizes and math to compile-time ones (used by [`run`] and by
-//! [`crate::trace::Trace::replay`]), covers a fixed set of sizes ([`HORIZONS`],
-//! [`crate::scenario::MIN_LANES`] to [`crate::scenario::MAX_LANES`] lanes,
+//! [`crate::car::trace::Trace::replay`]), covers a fixed set of sizes ([`HORIZONS`],
+//! [`crate::car::scenario::MIN_LANES`] to [`crate::car::scenario::MAX_LANES`] lanes,
 //! [`AGENT_SIZES`] agents, up to [`MAX_AGENTS`]). A scenario with fewer cars than the
 //! chosen size is padded with cars far off the road that are certainly absent (`p =
 //! 0`): the collision bump is exactly zero there, so padding changes no bit of any
 //! result.
 
+use crate::car::scenario::{Scenario, REMOVED};
+pub use crate::car::sizes::{planner_agents, AGENT_SIZES, HORIZONS, MAX_AGENTS};
 use crate::rng::Rng;
-use crate::scenario::{Scenario, REMOVED};
 use mpc_core::{
     feature_name, features::feature_values, Agent, AgentPosition, Combine, Config, Control,
     Driving, Libm, Libm64, Math, Model, Observation, PlanIndexing, Planner, Real, State,
@@ -24,28 +25,14 @@ mod tests;
 use serde::{Deserialize, Serialize};
 use std::time::{Duration, Instant};
 
-/// The horizons `K` a scenario may use.
-pub const HORIZONS: [usize; 2] = [5, 10];
-/// The planner sizes `N` (agents: other cars and hypotheses) [`dispatch`] is built for,
-/// smallest first; fewer agents are padded to the next size ([`planner_agents`]).
-pub const AGENT_SIZES: [usize; 3] = [1, 2, 4];
-/// The most cars and hypotheses a scenario may have: the largest of [`AGENT_SIZES`].
-pub const MAX_AGENTS: usize = AGENT_SIZES[AGENT_SIZES.len() - 1];
-
-/// The planner size `N` for `agents` agents: the smallest of [`AGENT_SIZES`] that holds
-/// them (the rest is padding), or `None` above [`MAX_AGENTS`].
-pub fn planner_agents(agents: usize) -> Option<usize> {
-    AGENT_SIZES.into_iter().find(|&n| n >= agents)
-}
-
 /// The run-time choices the planner takes as compile-time parameters: horizon `K`,
 /// lanes `L`, agents (`N` is [`planner_agents`] of them) and math `M`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct PlannerSizes {
     /// The horizon `K`: one of [`HORIZONS`].
     pub horizon: usize,
-    /// The number of lanes `L`: [`crate::scenario::MIN_LANES`] to
-    /// [`crate::scenario::MAX_LANES`].
+    /// The number of lanes `L`: [`crate::car::scenario::MIN_LANES`] to
+    /// [`crate::car::scenario::MAX_LANES`].
     pub lanes: usize,
     /// The number of agents, at most [`MAX_AGENTS`]; the planner's `N` is the size that
     /// holds them ([`planner_agents`]).
@@ -71,8 +58,8 @@ impl PlannerSizes {
 pub enum NotBuilt {
     /// A horizon not in [`HORIZONS`].
     Horizon(usize),
-    /// A number of lanes outside [`crate::scenario::MIN_LANES`] to
-    /// [`crate::scenario::MAX_LANES`].
+    /// A number of lanes outside [`crate::car::scenario::MIN_LANES`] to
+    /// [`crate::car::scenario::MAX_LANES`].
     Lanes(usize),
     /// More agents than [`MAX_AGENTS`].
     Agents(usize),

@@ -1,7 +1,8 @@
 //! What a rollout did, in numbers and words: the terminal summary of `host-sim run`.
 
-use crate::scenario::Scenario;
-use crate::world::{Outcome, Rollout};
+pub use crate::car::scenario::feature_names;
+use crate::car::scenario::Scenario;
+use crate::car::world::{Outcome, Rollout};
 use std::fmt::Write as _;
 
 /// Where the weights for a run come from (`--weights`).
@@ -118,7 +119,7 @@ pub struct ResultReplay {
     /// Whether the search blew the wind (`settings.wind`).
     pub wind: bool,
     /// The controller's math of the search (`settings.math`).
-    pub math: crate::world::MathChoice,
+    pub math: crate::car::world::MathChoice,
     /// The best fitness found (`best.fitness`): the mean true cost over the starts.
     pub fitness: f64,
 }
@@ -159,7 +160,7 @@ pub fn read_result_replay(path: &std::path::Path) -> Result<ResultReplay, String
     let math = settings
         .get("math")
         .and_then(|m| m.as_str())
-        .and_then(crate::world::MathChoice::from_name)
+        .and_then(crate::car::world::MathChoice::from_name)
         .ok_or_else(|| bad("settings.math"))?;
     let fitness = v
         .get("best")
@@ -177,13 +178,6 @@ pub fn read_result_replay(path: &std::path::Path) -> Result<ResultReplay, String
         math,
         fitness,
     })
-}
-
-/// The feature names of a scenario, in order.
-pub fn feature_names(scenario: &Scenario) -> Vec<&'static str> {
-    (0..scenario.num_features())
-        .map(|i| mpc_core::feature_name(scenario.lanes, i))
-        .collect()
 }
 
 /// Where the robot is across the road.
@@ -273,7 +267,7 @@ pub fn behaviour(scenario: &Scenario, outcome: &Outcome) -> String {
         .iter()
         .map(|s| s.features.get(scenario.lanes + 2).copied().unwrap_or(0.0))
         .fold(0.0f32, f32::max);
-    if worst > crate::plot::COLLIDES {
+    if worst > crate::car::plot::COLLIDES {
         words.push(format!("collides (bump up to {worst:.2})"));
     } else if worst > 0.01 {
         words.push(format!("comes close to a car (bump up to {worst:.2})"));
@@ -374,7 +368,7 @@ pub fn summary(scenario: &Scenario, rollout: &Rollout, weights_name: &str) -> St
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::world::{run, Run};
+    use crate::car::world::{run, Run};
 
     #[test]
     fn weight_specs_parse() {
