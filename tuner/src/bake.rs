@@ -41,7 +41,7 @@
 //! before the first rename); any other temporary file is an interrupted write and is
 //! removed. So after a kill and the next bake's recovery, or after any bake that
 //! returns, the pair is both new or both old, and no `.tmp` is left. [`pending`] tells
-//! whether a pair needs that repair; the kill points ([`crate::search::kill_point`])
+//! whether a pair needs that repair; the kill points ([`crate::kill::kill_point`])
 //! are halfway through and after each temporary file and between and after the
 //! renames.
 
@@ -734,10 +734,10 @@ fn write_temp(path: &Path, text: &str) -> Result<(), String> {
     let mut f = std::fs::File::create(&tmp).map_err(io)?;
     let (first, second) = text.as_bytes().split_at(text.len() / 2);
     f.write_all(first).map_err(io)?;
-    crate::search::kill_point(&|| format!("bake: halfway through writing {}", tmp.display()));
+    crate::kill::kill_point(&|| format!("bake: halfway through writing {}", tmp.display()));
     f.write_all(second).map_err(io)?;
     f.sync_all().map_err(io)?;
-    crate::search::kill_point(&|| format!("bake: after writing {}", tmp.display()));
+    crate::kill::kill_point(&|| format!("bake: after writing {}", tmp.display()));
     Ok(())
 }
 
@@ -762,10 +762,10 @@ pub fn write(baked: &[Baked], rust: &Path, header: &Path) -> Result<(), String> 
     write_temp(header, &header_text)?;
     std::fs::rename(temp_path(rust), rust).map_err(|e| format!("{}: {e}", rust.display()))?;
     sync_dir(rust)?;
-    crate::search::kill_point(&|| "bake: between the two renames".to_owned());
+    crate::kill::kill_point(&|| "bake: between the two renames".to_owned());
     std::fs::rename(temp_path(header), header).map_err(|e| format!("{}: {e}", header.display()))?;
     sync_dir(header)?;
-    crate::search::kill_point(&|| "bake: after both renames".to_owned());
+    crate::kill::kill_point(&|| "bake: after both renames".to_owned());
     Ok(())
 }
 

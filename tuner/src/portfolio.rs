@@ -476,6 +476,6 @@ impl Portfolio {
 
     /// A checksum of the whole state (FNV-1a of its JSON), for the checkpoint journal.
     pub fn state_digest(&self) -> u64 {
-        crate::search::fnv1a64(serde_json::to_string(self).unwrap_or_default().as_bytes())
+        crate::fnv::fnv1a64(serde_json::to_string(self).unwrap_or_default().as_bytes())
     }
 }

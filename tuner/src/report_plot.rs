@@ -4,7 +4,8 @@
 //! numbers on counting axes (`n_init` is `1, 2, 5`, not `1.0, 2.0`), and text at even
 //! sizes of at least [`host_sim::chart::MIN_TEXT_PX`] (see [`host_sim::chart`]).
 
-use crate::reproduce::{bootstrap_ci, mean_se, Report};
+use crate::reproduce::Report;
+use crate::stats::{bootstrap_ci, mean_se};
 use host_sim::chart::{self, Swatch};
 use plotters::prelude::*;
 use std::path::Path;

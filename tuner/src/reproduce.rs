@@ -10,17 +10,16 @@
 //!   C + terminal and on C' + terminal (C' tuned with the terminal in the loop).
 //! - Math: weights tuned with one math choice run with another.
 
-use crate::search::{normalize, start_seed, Method, Problem, Quiet, Search, Settings};
+pub use crate::held_out::{test_seeds, TEST_SEED};
+pub use crate::paper::SCENARIOS;
+use crate::search::{normalize, Method, Problem, Quiet, Search, Settings};
+pub use crate::stats::{bootstrap_ci, mean_se, MeanSe};
 use crate::value::value_iteration;
-use host_sim::rng::Rng;
 use host_sim::scenario::Scenario;
 use host_sim::world::{sample_start, MathChoice};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
-
-/// The paper scenarios, by name.
-pub const SCENARIOS: [&str; 3] = ["finite-horizon", "local-opt", "replanning"];
 
 /// The searches the experiments of this process have finished so far: what `tuner
 /// reproduce`'s progress bar counts (against [`planned_searches`]).
@@ -93,44 +92,6 @@ impl Plan {
             time_budget_evaluations: crate::time_study::QUICK_EVALUATIONS,
         }
     }
-}
-
-/// Mean and standard error.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct MeanSe {
-    /// The mean.
-    pub mean: f64,
-    /// Its standard error (0 for fewer than two values).
-    pub se: f64,
-}
-
-/// Mean and standard error of `xs`.
-pub fn mean_se(xs: &[f64]) -> MeanSe {
-    let n = xs.len() as f64;
-    let mean = xs.iter().sum::<f64>() / n;
-    let se = if xs.len() > 1 {
-        (xs.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1.0)).sqrt() / n.sqrt()
-    } else {
-        0.0
-    };
-    MeanSe { mean, se }
-}
-
-/// A bootstrapped 95 % confidence interval of the mean of `xs` (percentile method).
-pub fn bootstrap_ci(xs: &[f64], resamples: usize, seed: u64) -> (f64, f64) {
-    let mut rng = Rng::stream(seed, 7);
-    let n = xs.len();
-    let mut means: Vec<f64> = (0..resamples)
-        .map(|_| {
-            (0..n)
-                .map(|_| xs[(rng.next_u64() % n as u64) as usize])
-                .sum::<f64>()
-                / n as f64
-        })
-        .collect();
-    means.sort_by(f64::total_cmp);
-    let at = |q: f64| means[((q * (resamples - 1) as f64).round() as usize).min(resamples - 1)];
-    (at(0.025), at(0.975))
 }
 
 /// One scenario's reductions.
@@ -209,15 +170,6 @@ pub struct Generalization {
     pub test_costs: Vec<(usize, Vec<f64>)>,
     /// Per training set size: the mean training fitness of each replicate's best.
     pub train_costs: Vec<(usize, Vec<f64>)>,
-}
-
-/// The seed of the held-out test starts (disjoint from every training seed's stream).
-pub const TEST_SEED: u64 = 0x7E57;
-
-/// The seeds of the first `n` held-out test starts (the [`TEST_SEED`] stream): what the
-/// generalization study, `tuner study` and `tuner search --validate` all hold out.
-pub fn test_seeds(n: usize) -> Vec<u64> {
-    (0..n).map(|j| start_seed(TEST_SEED, j)).collect()
 }
 
 /// The held-out test problem of a scenario.

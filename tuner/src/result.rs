@@ -16,7 +16,7 @@
 //! length, in feature order.
 
 use crate::portfolio::{Phase, Strategy};
-use crate::search::{Method, Settings};
+use crate::settings::{Method, Settings};
 use serde::{Deserialize, Serialize};
 use std::fmt;
 use std::path::Path;
@@ -70,7 +70,7 @@ pub struct Evaluation {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Validation {
-    /// The held-out starts (the stream of [`crate::reproduce::TEST_SEED`]), in the
+    /// The held-out starts (the stream of [`crate::held_out::TEST_SEED`]), in the
     /// plant's state order.
     pub starts: Vec<Vec<f32>>,
     /// The mean true cost of MPC on the true weights on them.
@@ -437,7 +437,7 @@ impl SearchResult {
                     format!("must be {dim} finite numbers"),
                 ));
             }
-            if v.starts.len() > crate::search::MAX_HELD_OUT {
+            if v.starts.len() > crate::held_out::MAX_HELD_OUT {
                 return bad("validation.starts", "more than 10000 held-out starts");
             }
             // A check on a training start is not held out (`search::check_held_out`).

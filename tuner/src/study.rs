@@ -9,7 +9,7 @@
 //!   reduction `1 − C′/C` — the best candidate *as found*, even when it is worse than C
 //!   (then the reduction is negative; nothing is replaced by the better of the two);
 //! - **held-out**: the mean true cost of C and of each trial's C′ on `test_starts`
-//!   starts drawn from a stream no training seed uses ([`crate::reproduce::TEST_SEED`]), the same starts
+//!   starts drawn from a stream no training seed uses ([`crate::held_out::TEST_SEED`]), the same starts
 //!   for every trial;
 //! - **goal**: for a task with a goal ([`Task::goal`], the cart-pole's `upright`), on
 //!   how many rollouts C and C′ reach it, in training and held out.
@@ -19,9 +19,10 @@
 //! search's result file is written beside them (`trial-K-<method>.json`) for
 //! `tuner bake`.
 
-use crate::reproduce::{mean_se, test_seeds, MeanSe};
+pub use crate::held_out::test_starts;
 use crate::result::SearchResult;
 use crate::search::{normalize, Method, Problem, Progress, Quiet, Search, Settings};
+use crate::stats::{mean_se, MeanSe};
 use host_sim::task::{Registry, Task, TaskRun};
 use host_sim::world::MathChoice;
 use rayon::prelude::*;
@@ -65,9 +66,9 @@ impl StudyPlan {
     }
 
     /// Refuses a plan out of range, naming the flag: 1 to [`MAX_TRIALS`] trials (so that
-    /// no trial's seed is the held-out stream's, [`crate::reproduce::TEST_SEED`]), 1 to
+    /// no trial's seed is the held-out stream's, [`crate::held_out::TEST_SEED`]), 1 to
     /// 1000000 evaluations per search (a search's own limit) and 1 to
-    /// [`crate::search::MAX_HELD_OUT`] held-out starts.
+    /// [`crate::held_out::MAX_HELD_OUT`] held-out starts.
     pub fn check(&self) -> Result<(), String> {
         if self.trials == 0 || self.trials > MAX_TRIALS {
             return Err(format!(
@@ -81,7 +82,7 @@ impl StudyPlan {
                 self.budget
             ));
         }
-        let max = crate::search::MAX_HELD_OUT;
+        let max = crate::held_out::MAX_HELD_OUT;
         if self.test_starts == 0 || self.test_starts > max {
             return Err(format!(
                 "--test-starts {}: must be 1 to {max}",
@@ -181,15 +182,6 @@ pub struct Study {
     /// Wall time, seconds (printed, not written: the files are deterministic).
     #[serde(skip)]
     pub seconds: f64,
-}
-
-/// The held-out starts of a task: `n` starts from the [`crate::reproduce::TEST_SEED`]
-/// stream ([`test_seeds`]).
-pub fn test_starts(task: &dyn Task, n: usize) -> Vec<Vec<f32>> {
-    test_seeds(n)
-        .into_iter()
-        .map(|seed| task.sample_start(seed))
-        .collect()
 }
 
 /// Rolls `weights` out from each of `starts` (recorded, for the goal), in parallel.
@@ -577,7 +569,7 @@ pub fn write(st: &Study, dir: &Path) -> Result<Vec<PathBuf>, String> {
     let mut files = Vec::new();
     let mut put = |name: &str, text: &str| -> Result<(), String> {
         let path = dir.join(name);
-        crate::search::write_atomically(&path, text).map_err(|e| e.to_string())?;
+        crate::output_file::write_atomically(&path, text).map_err(|e| e.to_string())?;
         files.push(path);
         Ok(())
     };

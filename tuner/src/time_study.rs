@@ -9,10 +9,11 @@
 //! and the plots' wall-time panels vary from run to run.
 
 use crate::convergence_plot::{Figure, Line};
+use crate::paper::SCENARIOS;
 use crate::portfolio::Strategy;
-use crate::reproduce::{mean_se, MeanSe, SCENARIOS};
 use crate::result::SearchResult;
 use crate::search::{validate, Method, Problem, Quiet, Search, Settings};
+use crate::stats::{mean_se, MeanSe};
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 

@@ -1,16 +1,10 @@
 //! Baking: the committed weight files are exactly what `tuner bake` makes of the
 //! committed results, the header compiles warning-free, and bad inputs are refused.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use tuner::bake::{generate, load, Baked};
-
-/// The workspace root (the tuner's parent directory).
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
+mod support;
+use support::root;
 
 /// The shipped results, read from the workspace root, with the paths as the bake
 /// command was given them (relative to the root).

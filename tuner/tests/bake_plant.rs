@@ -6,13 +6,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use tuner::bake::{generate, load, outputs, Baked};
+mod support;
+use support::root;
 
-/// The workspace root (the tuner's parent directory).
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
+fn temp(name: &str) -> PathBuf {
+    support::outside_dir("bake-plant", name)
 }
 
 const DATA: &str = "tuner/tests/data";
@@ -33,12 +31,6 @@ fn pendulum() -> Vec<Baked> {
         b.path = format!("{DATA}/{n}");
     }
     baked
-}
-
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-bake-plant-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
 }
 
 #[test]

@@ -7,27 +7,18 @@ use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::{Duration, Instant};
+mod support;
+use support::{s, strs};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-checkpoint-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+    support::dir("checkpoint", name)
 }
 
 /// The tuner with `args`, killed with SIGKILL at its kill point `kill_at` if given, or
 /// after `timeout` (then the test fails: a hang).
 fn tuner(args: &[&str], kill_at: Option<usize>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tuner"));
-    cmd.args(args)
-        .env_remove(tuner::search::KILL_AT_VAR)
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped());
+    let mut cmd = support::command(args);
+    cmd.stdout(Stdio::piped()).stderr(Stdio::piped());
     if let Some(n) = kill_at {
         cmd.env(tuner::search::KILL_AT_VAR, n.to_string());
     }
@@ -49,10 +40,6 @@ fn tuner(args: &[&str], kill_at: Option<usize>) -> Output {
 
 fn err(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
 }
 
 /// `tuner search --quiet <args> --out <out> <extra>`.

@@ -6,6 +6,12 @@ use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
+mod support;
+use support::{s, strs};
+
+fn dir(name: &str) -> PathBuf {
+    support::outside_dir("cli", name)
+}
 
 fn tuner(args: &[&str]) -> (bool, String, String) {
     let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
@@ -17,16 +23,6 @@ fn tuner(args: &[&str]) -> (bool, String, String) {
         String::from_utf8_lossy(&out.stdout).into_owned(),
         String::from_utf8_lossy(&out.stderr).into_owned(),
     )
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
 }
 
 #[test]
@@ -290,10 +286,6 @@ fn kill_at_every_point(name: &str, args: &[&str]) -> Vec<String> {
     assert!(finished, "still killed after 99 points: {phases:#?}");
     let _ = std::fs::remove_dir_all(&d);
     phases
-}
-
-fn strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
 }
 
 /// Checks the phases of [`kill_at_every_point`] for a budget of `generations`

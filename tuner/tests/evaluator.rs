@@ -5,6 +5,11 @@
 
 use std::path::PathBuf;
 use tuner::search::{search, Error, Method, Quiet, Search, Settings};
+mod support;
+
+fn dir(name: &str) -> PathBuf {
+    support::dir("evaluator", name)
+}
 
 fn settings(method: Method, budget: usize) -> Settings {
     let mut s = Settings::paper("finite-horizon");
@@ -12,14 +17,6 @@ fn settings(method: Method, budget: usize) -> Settings {
     s.budget = budget;
     s.inits = 2;
     s
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-evaluator-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("dir");
-    d
 }
 
 /// Every generation through the evaluator hook, each candidate's fitness computed one

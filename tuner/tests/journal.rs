@@ -7,20 +7,17 @@
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
 use tuner::search::{fnv1a64, search, Method, OutputLock, Quiet, Search, Settings};
+mod support;
+
+fn dir(name: &str) -> PathBuf {
+    support::dir("journal", name)
+}
 
 fn quick(method: Method, budget: usize) -> Settings {
     let mut s = Settings::paper("finite-horizon");
     s.method = method;
     s.budget = budget;
     s
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-journal-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("dir");
-    d
 }
 
 /// The journal of `settings` after `generations` generations, written by the search

@@ -8,35 +8,11 @@ use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use tuner::search::{Problem, Search, Settings, DIVERGED_FITNESS, KILL_AT_VAR};
-
-fn tuner(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .env_remove(KILL_AT_VAR)
-        .output()
-        .expect("tuner runs")
-}
-
-fn text(b: &[u8]) -> String {
-    String::from_utf8_lossy(b).into_owned()
-}
+mod support;
+use support::{data, s, text, tuner};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-numbers-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
-}
-
-fn data(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .join("tests/data")
-        .join(name)
+    support::dir("numbers", name)
 }
 
 /// A copy of the checked-in result `pendulum-balance.json` in `d` named `file`, its

@@ -9,20 +9,11 @@ use std::process::Command;
 use tuner::outputs::{
     prepare_dir, workspace_root_of, REPRODUCE_DEFAULT, REPRODUCE_MARKER, STUDY_MARKER,
 };
+mod support;
+use support::{root, text};
 
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
-
-/// A fresh folder outside the checkout.
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-outputs-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    support::outside_dir("outputs", name)
 }
 
 /// Runs the tuner in `cwd`: (exit code, stdout bytes, stderr bytes).
@@ -38,10 +29,6 @@ fn tuner(cwd: &Path, args: &[&str]) -> (i32, Vec<u8>, Vec<u8>) {
 /// Bytes a progress bar draws with: carriage returns and escape sequences.
 fn has_progress_bytes(bytes: &[u8]) -> bool {
     bytes.iter().any(|b| *b == b'\r' || *b == 0x1b)
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
 }
 
 #[test]

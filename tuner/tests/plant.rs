@@ -12,6 +12,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use tuner::result::SearchResult;
 use tuner::search::{normalize, search_with_registry, Problem, Quiet, Search, Settings};
+mod support;
+
+fn dir(name: &str) -> PathBuf {
+    support::dir("plant", name)
+}
 
 /// The point mass's constants (`[params]`).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -161,13 +166,6 @@ fn settings(budget: usize) -> Settings {
     let mut s = Settings::for_task("reach", task.as_ref());
     s.budget = budget;
     s
-}
-
-fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-plant-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
 }
 
 #[test]

@@ -7,13 +7,8 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
-
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
+mod support;
+use support::root;
 
 /// A copy of the checkout's parts that ship.sh touches, in a fresh folder, with
 /// `firmware/check.sh` replaced by a script that rewrites a trace, adds one, and exits

@@ -4,26 +4,19 @@
 //! from the trajectory the result records.
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 use tuner::portfolio::{PhaseKind, Strategy, PAPER_EVALUATIONS, TIME_STARTS};
 use tuner::result::SearchResult;
 use tuner::search::{search, Method, Settings, KILL_AT_VAR};
+mod support;
+use support::s;
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-time-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+    support::dir("time", name)
 }
 
 fn tuner(args: &[&str], kill_at: Option<usize>) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_tuner"));
-    cmd.args(args).env_remove(KILL_AT_VAR);
+    let mut cmd = support::command(args);
     if let Some(n) = kill_at {
         cmd.env(KILL_AT_VAR, n.to_string());
     }

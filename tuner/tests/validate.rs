@@ -3,29 +3,14 @@
 
 use host_sim::task::Registry;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 use tuner::reproduce::own_best;
 use tuner::result::SearchResult;
 use tuner::search::{search, start_seed, validate, Problem, Settings};
-
-fn tuner(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .env_remove(tuner::search::KILL_AT_VAR)
-        .output()
-        .expect("tuner runs")
-}
+mod support;
+use support::{s, tuner};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::path::Path::new(env!("CARGO_TARGET_TMPDIR"))
-        .join(format!("tuner-validate-{}-{name}", std::process::id()));
-    let _ = std::fs::remove_dir_all(&d);
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
-}
-
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+    support::dir("validate", name)
 }
 
 #[test]
