@@ -22,8 +22,8 @@ set -euo pipefail
 
 fw="$(cd "$(dirname "$0")" && pwd)"
 root="$(dirname "$fw")"
-work="$fw/target/check"
-elf_dir="$fw/target/thumbv7em-none-eabihf/release"
+# shellcheck source=lib.sh
+source "$fw/lib.sh"
 weights_override="${OCD_WEIGHTS:-}"
 update=false
 case "${1:-}" in
@@ -31,18 +31,6 @@ case "${1:-}" in
     --update-traces) update=true ;;
     *) echo "usage: $0 [--update-traces]" >&2; exit 2 ;;
 esac
-
-scenarios=(finite-horizon local-opt replanning)
-maths=(libm mixed fast)
-
-# The QEMU command of .cargo/config.toml, counting instructions exactly.
-qemu=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -display none -serial null
-      -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel)
-
-# The trace's file name: <scenario>[-<math>].trace, libm without a suffix.
-trace_name() {
-    if [ "$2" = libm ]; then echo "$1.trace"; else echo "$1-$2.trace"; fi
-}
 
 # The firmware's cargo features for a math choice.
 features_for() {
@@ -92,6 +80,43 @@ plant_features_for() {
     esac
 }
 
+# After the host recorded `<base>.trace` (the trace `$2` of firmware/traces/): checks
+# it against the committed one (or, with --update-traces, rewrites that), runs it on
+# the firmware built with features `$3` under a timeout of `$4` seconds and compares the
+# controls, which `$5` (a function of a trace file) and `$6` (of a firmware log)
+# extract, bit for bit. `$7` names the run in the messages.
+check_trace() {
+    local base="$1" name="$2" features="$3" timeout_s="$4" host_controls="$5"
+    local target_controls="$6" label="$7"
+    if ! cmp -s "$base.trace" "$fw/traces/$name"; then
+        if $update; then
+            cp "$base.trace" "$fw/traces/$name"
+            echo "updated firmware/traces/$name"
+        else
+            echo "STALE: firmware/traces/$name differs from what the host records now" \
+                "(run firmware/check.sh --update-traces)"
+            stale=$((stale + 1))
+        fi
+    fi
+
+    build_and_run "$base" "$features" "$timeout_s" "" log
+    "$host_controls" "$base.trace" >"$base.host"
+    "$target_controls" "$base.log" >"$base.target"
+    if [ "$status" -eq 0 ] && [ -s "$base.host" ] && cmp -s "$base.host" "$base.target"; then
+        steps="$(wc -l <"$base.host")"
+        echo "ok    $label: $steps controls bit-identical"
+    else
+        echo "FAIL  $label: QEMU exit status $status; see $base.log"
+        diff "$base.host" "$base.target" | sed -n '1,10p' || true
+        failures=$((failures + 1))
+    fi
+}
+
+# The controls of a generic plant's firmware log (`plant_controls` of its log lines).
+plant_log_controls() {
+    plant_controls "$1" log
+}
+
 mkdir -p "$work"
 if [ -z "${HOST_SIM:-}" ]; then
     # The test profile: what `cargo test` builds, so CI finds it built already.
@@ -114,34 +139,8 @@ for scenario in "${scenarios[@]}"; do
         weights="${weights_override:-results/$scenario.json}"
         (cd "$root" && "$HOST_SIM" trace --scenario "$scenario" --weights "$weights" --math "$math" \
             --out "$base.trace" >/dev/null)
-        if ! cmp -s "$base.trace" "$fw/traces/$name"; then
-            if $update; then
-                cp "$base.trace" "$fw/traces/$name"
-                echo "updated firmware/traces/$name"
-            else
-                echo "STALE: firmware/traces/$name differs from what the host records now" \
-                    "(run firmware/check.sh --update-traces)"
-                stale=$((stale + 1))
-            fi
-        fi
-
-        # shellcheck disable=SC2046 # the features are words
-        (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
-            cargo build --quiet --release $(features_for "$math"))
-        cp "$elf_dir/ocd-mpc-firmware" "$base.elf"
-
-        status=0
-        timeout 300 "${qemu[@]}" "$base.elf" >"$base.log" 2>&1 || status=$?
-        trace_controls "$base.trace" >"$base.host"
-        log_controls "$base.log" >"$base.target"
-        if [ "$status" -eq 0 ] && [ -s "$base.host" ] && cmp -s "$base.host" "$base.target"; then
-            steps="$(wc -l <"$base.host")"
-            echo "ok    $scenario $math: $steps controls bit-identical"
-        else
-            echo "FAIL  $scenario $math: QEMU exit status $status; see $base.log"
-            diff "$base.host" "$base.target" | sed -n '1,10p' || true
-            failures=$((failures + 1))
-        fi
+        check_trace "$base" "$name" "$(features_for "$math")" 300 trace_controls log_controls \
+            "$scenario $math"
     done
 done
 
@@ -151,34 +150,8 @@ for math in "${maths[@]}"; do
     # Relative to the repository root, as for the car.
     (cd "$root" && "$CARTPOLE_SIM" trace --scenario "$plant_scenario" --weights "$plant_weights" \
         --math "$math" --out "$base.trace" >/dev/null)
-    if ! cmp -s "$base.trace" "$fw/traces/$name"; then
-        if $update; then
-            cp "$base.trace" "$fw/traces/$name"
-            echo "updated firmware/traces/$name"
-        else
-            echo "STALE: firmware/traces/$name differs from what the host records now" \
-                "(run firmware/check.sh --update-traces)"
-            stale=$((stale + 1))
-        fi
-    fi
-
-    # shellcheck disable=SC2046 # the features are words
-    (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
-        cargo build --quiet --release $(plant_features_for "$math"))
-    cp "$elf_dir/ocd-mpc-firmware" "$base.elf"
-
-    status=0
-    timeout 600 "${qemu[@]}" "$base.elf" >"$base.log" 2>&1 || status=$?
-    plant_controls "$base.trace" >"$base.host"
-    plant_controls "$base.log" log >"$base.target"
-    if [ "$status" -eq 0 ] && [ -s "$base.host" ] && cmp -s "$base.host" "$base.target"; then
-        steps="$(wc -l <"$base.host")"
-        echo "ok    $plant_name (cart-pole) $math: $steps controls bit-identical"
-    else
-        echo "FAIL  $plant_name (cart-pole) $math: QEMU exit status $status; see $base.log"
-        diff "$base.host" "$base.target" | sed -n '1,10p' || true
-        failures=$((failures + 1))
-    fi
+    check_trace "$base" "$name" "$(plant_features_for "$math")" 600 plant_controls \
+        plant_log_controls "$plant_name (cart-pole) $math"
 done
 
 if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then

@@ -12,16 +12,9 @@
 set -euo pipefail
 
 fw="$(cd "$(dirname "$0")" && pwd)"
-work="$fw/target/check"
-elf_dir="$fw/target/thumbv7em-none-eabihf/release"
+# shellcheck source=lib.sh
+source "$fw/lib.sh"
 weights_name="${OCD_WEIGHTS:-baked (results/<scenario>.json, as in mpc_core::tuned)}"
-scenarios=(finite-horizon local-opt replanning)
-maths=(libm mixed fast)
-qemu=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -display none -serial null
-      -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel)
-
-# The cart-pole's traces (as check.sh names them).
-plant_name=cartpole-swingup-short
 
 # Targets of issue 5.
 target_instructions=600000
@@ -36,9 +29,6 @@ features_for() {
         mixed) echo "defmt,mixed-math" ;;
         fast) echo "defmt,fast-math" ;;
     esac
-}
-base_for() {
-    if [ "$2" = libm ]; then echo "$work/$1"; else echo "$work/$1-$2"; fi
 }
 
 # Flash (text + data) and RAM (data + bss) of an ELF, from arm-none-eabi-size.
@@ -93,43 +83,74 @@ if command -v defmt-print >/dev/null; then
 else
     defmt_check="defmt builds judged by their exit code: \`defmt-print\` is not installed"
 fi
+# The controls of a decoded defmt log of the car's program: "<acc bits> <steer bits>"
+# per step, as check.sh writes `<base>.host`.
+car_defmt_controls() {
+    awk '$1 == "step" && $3 == "t" { print $6, $7 }' "$1"
+}
+
+# The controls of a decoded defmt log of the cart-pole's program, as check.sh writes
+# `<base>.host` (the control's bits are a slice: brackets and commas aside, the
+# eight-digit words after `control`).
+plant_defmt_controls() {
+    awk '$1 == "step" && $3 == "t" {
+            gsub(/[][,]/, " ")
+            out = ""
+            for (i = 1; i <= NF; i++) if ($i == "control") {
+                for (j = i + 1; j <= NF && $j ~ /^(0x)?[0-9a-f]+$/ && length($j) >= 8; j++) {
+                    w = $j; sub(/^0x/, "", w); out = out (out == "" ? "" : " ") w
+                }
+                break
+            }
+            print out
+        }' "$1"
+}
+
+# The figures of one trace `<base>` (check.sh ran its text-output build, `<base>.elf`
+# and `<base>.log`): builds and runs the same trace with defmt output (cargo features
+# `$3`, timeout `$4` seconds) and checks its decoded controls with `$5` (a function of
+# the decoded log) against the host's; `$2` names the run in the messages. Sets
+# `median`, `program_stack`, `flash`, `flash_defmt`, `ram` and `figures`: the table
+# row after its scenario and math columns.
+measure() {
+    local base="$1" label="$2" features="$3" timeout_s="$4" defmt_controls="$5"
+    # The same trace and math with defmt output: what a deployment would log with.
+    build_and_run "$base" "$features" "$timeout_s" -defmt frames
+    if [ "$status" -ne 0 ]; then
+        echo "FAIL  $label with defmt: QEMU exit status $status"
+        defmt_failures=$((defmt_failures + 1))
+    elif command -v defmt-print >/dev/null; then
+        # Decoded, the defmt output must carry the same controls as the trace.
+        defmt-print -e "$base-defmt.elf" <"$base-defmt.frames" >"$base-defmt.log"
+        if ! "$defmt_controls" "$base-defmt.log" | cmp -s - "$base.host"; then
+            echo "FAIL  $label with defmt: decoded controls differ from the trace"
+            defmt_failures=$((defmt_failures + 1))
+        fi
+    fi
+
+    local steps max step_stack code
+    steps="$(log_value "$base.log" "trace " steps)"
+    median="$(log_value "$base.log" "instructions per step:" median)"
+    max="$(log_value "$base.log" "instructions per step:" max)"
+    step_stack="$(log_value "$base.log" "stack high-water:" step)"
+    program_stack="$(log_value "$base.log" "stack high-water:" program)"
+    flash="$(flash_of "$base.elf")"
+    flash_defmt="$(flash_of "$base-defmt.elf")"
+    ram="$(ram_of "$base.elf")"
+    code="$(controller_code "$base.elf")"
+    figures="$steps | $(mega "$median") | $(mega "$max") | $(kb "$flash") | $(kb "$flash_defmt") | $(kb "$code") | $ram | $step_stack | $program_stack | $((ram + program_stack)) |"
+}
+
 rows=()
 defmt_failures=0
 declare -A median_of
 for scenario in "${scenarios[@]}"; do
     for math in "${maths[@]}"; do
         base="$(base_for "$scenario" "$math")"
-        # The same trace and math with defmt output: what a deployment would log with.
-        (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
-            cargo build --quiet --release --features "$(features_for "$math")")
-        cp "$elf_dir/ocd-mpc-firmware" "$base-defmt.elf"
-        status=0
-        timeout 300 "${qemu[@]}" "$base-defmt.elf" >"$base-defmt.frames" 2>&1 || status=$?
-        if [ "$status" -ne 0 ]; then
-            echo "FAIL  $scenario $math with defmt: QEMU exit status $status"
-            defmt_failures=$((defmt_failures + 1))
-        elif command -v defmt-print >/dev/null; then
-            # Decoded, the defmt output must carry the same controls as the trace.
-            defmt-print -e "$base-defmt.elf" <"$base-defmt.frames" >"$base-defmt.log"
-            if ! awk '$1 == "step" && $3 == "t" { print $6, $7 }' "$base-defmt.log" |
-                cmp -s - "$base.host"; then
-                echo "FAIL  $scenario $math with defmt: decoded controls differ from the trace"
-                defmt_failures=$((defmt_failures + 1))
-            fi
-        fi
-
-        steps="$(log_value "$base.log" "trace " steps)"
-        median="$(log_value "$base.log" "instructions per step:" median)"
-        max="$(log_value "$base.log" "instructions per step:" max)"
-        step_stack="$(log_value "$base.log" "stack high-water:" step)"
-        program_stack="$(log_value "$base.log" "stack high-water:" program)"
+        measure "$base" "$scenario $math" "--features $(features_for "$math")" 300 car_defmt_controls
         counted="$(log_value "$base.log" "counter check:" as)"
-        flash="$(flash_of "$base.elf")"
-        flash_defmt="$(flash_of "$base-defmt.elf")"
-        ram="$(ram_of "$base.elf")"
-        code="$(controller_code "$base.elf")"
         median_of["$scenario $math"]="$median"
-        rows+=("| $scenario | $math | $steps | $(mega "$median") | $(mega "$max") | $(kb "$flash") | $(kb "$flash_defmt") | $(kb "$code") | $ram | $step_stack | $program_stack | $((ram + program_stack)) |")
+        rows+=("| $scenario | $math | $figures")
         verdict_flash+=("$flash_defmt")
         verdict_flash_text+=("$flash")
         verdict_ram+=("$((ram + program_stack))")
@@ -141,45 +162,9 @@ done
 plant_rows=()
 for math in "${maths[@]}"; do
     base="$(base_for "$plant_name" "$math")"
-    (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
-        cargo build --quiet --release --features "cartpole,$(features_for "$math")")
-    cp "$elf_dir/ocd-mpc-firmware" "$base-defmt.elf"
-    status=0
-    timeout 600 "${qemu[@]}" "$base-defmt.elf" >"$base-defmt.frames" 2>&1 || status=$?
-    if [ "$status" -ne 0 ]; then
-        echo "FAIL  $plant_name (cart-pole) $math with defmt: QEMU exit status $status"
-        defmt_failures=$((defmt_failures + 1))
-    elif command -v defmt-print >/dev/null; then
-        # Decoded, the defmt output must carry the same controls as the trace (the
-        # control's bits are a slice: brackets and commas aside, the eight-digit words
-        # after `control`).
-        defmt-print -e "$base-defmt.elf" <"$base-defmt.frames" >"$base-defmt.log"
-        if ! awk '$1 == "step" && $3 == "t" {
-                gsub(/[][,]/, " ")
-                out = ""
-                for (i = 1; i <= NF; i++) if ($i == "control") {
-                    for (j = i + 1; j <= NF && $j ~ /^(0x)?[0-9a-f]+$/ && length($j) >= 8; j++) {
-                        w = $j; sub(/^0x/, "", w); out = out (out == "" ? "" : " ") w
-                    }
-                    break
-                }
-                print out
-            }' "$base-defmt.log" | cmp -s - "$base.host"; then
-            echo "FAIL  $plant_name (cart-pole) $math with defmt: decoded controls differ from the trace"
-            defmt_failures=$((defmt_failures + 1))
-        fi
-    fi
-
-    steps="$(log_value "$base.log" "trace " steps)"
-    median="$(log_value "$base.log" "instructions per step:" median)"
-    max="$(log_value "$base.log" "instructions per step:" max)"
-    step_stack="$(log_value "$base.log" "stack high-water:" step)"
-    program_stack="$(log_value "$base.log" "stack high-water:" program)"
-    flash="$(flash_of "$base.elf")"
-    flash_defmt="$(flash_of "$base-defmt.elf")"
-    ram="$(ram_of "$base.elf")"
-    code="$(controller_code "$base.elf")"
-    plant_rows+=("| $plant_name | $math | $steps | $(mega "$median") | $(mega "$max") | $(kb "$flash") | $(kb "$flash_defmt") | $(kb "$code") | $ram | $step_stack | $program_stack | $((ram + program_stack)) |")
+    measure "$base" "$plant_name (cart-pole) $math" "--features cartpole,$(features_for "$math")" 600 \
+        plant_defmt_controls
+    plant_rows+=("| $plant_name | $math | $figures")
 done
 
 # The targets, judged on scenario 1.

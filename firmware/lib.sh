@@ -1,0 +1,42 @@
+# Shared by check.sh and report.sh (each sources it after setting `fw`): what both name
+# (the scenarios, the math choices, the cart-pole's traces, the work folder, the QEMU
+# command) and the one loop body that each runs for the car and for the cart-pole.
+# shellcheck shell=bash
+# shellcheck disable=SC2034 # the variables are for the scripts that source this file
+
+work="$fw/target/check"
+elf_dir="$fw/target/thumbv7em-none-eabihf/release"
+
+scenarios=(finite-horizon local-opt replanning)
+maths=(libm mixed fast)
+
+# The cart-pole's traces: a 20-step copy of its swing-up scenario (check.sh says which
+# weights it is recorded with).
+plant_name=cartpole-swingup-short
+
+# The QEMU command of .cargo/config.toml, counting instructions exactly.
+qemu=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -display none -serial null
+      -monitor none -semihosting-config enable=on,target=native -icount shift=0 -kernel)
+
+# The trace's file name: <scenario>[-<math>].trace, libm without a suffix.
+trace_name() {
+    if [ "$2" = libm ]; then echo "$1.trace"; else echo "$1-$2.trace"; fi
+}
+
+# The firmware built with the trace `<base>.trace` and cargo features `$2` (words, or
+# empty), run in QEMU with a timeout of `$3` seconds: `<base><suffix>.elf` (suffix `$4`)
+# and its output `<base><suffix>.<out>` (`$5`). Sets `status` to QEMU's exit status.
+build_and_run() {
+    local base="$1" features="$2" timeout_s="$3" suffix="$4" out="$5"
+    # shellcheck disable=SC2086 # the features are words
+    (cd "$fw" && OCD_TRACE="$base.trace" CARGO_TARGET_DIR="$fw/target" \
+        cargo build --quiet --release $features)
+    cp "$elf_dir/ocd-mpc-firmware" "$base$suffix.elf"
+    status=0
+    timeout "$timeout_s" "${qemu[@]}" "$base$suffix.elf" >"$base$suffix.$out" 2>&1 || status=$?
+}
+
+# The work files of a trace, without their extension: <work>/<scenario>[-<math>].
+base_for() {
+    if [ "$2" = libm ]; then echo "$work/$1"; else echo "$work/$1-$2"; fi
+}
