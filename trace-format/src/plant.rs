@@ -1,7 +1,7 @@
 //! A generic plant's trace (format version 2) as plain data, read from and written to
 //! its text.
 
-use crate::syntax::{hex, hex64, Lines, ParseError, Record};
+use crate::syntax::{fault_words, hex, hex64, Lines, ParseError, Record};
 use crate::trace::Math;
 use crate::{MAGIC, PLANT_VERSION};
 use std::fmt::{self, Write as _};
@@ -101,23 +101,6 @@ fn names(lines: &mut Lines<'_>, keyword: &str) -> Result<Vec<String>, ParseError
     Ok(out)
 }
 
-/// The fault word(s) at the end of a `step` record.
-fn fault(r: &mut Record<'_>) -> Result<Option<String>, ParseError> {
-    match r.word("ok or fault")? {
-        "ok" => Ok(None),
-        "fault" => {
-            let name = r.word("fault name")?;
-            if !name.bytes().all(|b| b.is_ascii_alphanumeric()) {
-                return Err(r.error(format!(
-                    "fault name {name:?}: expected ASCII letters and digits"
-                )));
-            }
-            Ok(Some(name.to_owned()))
-        }
-        other => Err(r.error(format!("{other:?}: expected ok or fault NAME"))),
-    }
-}
-
 /// The next `n` words as `f32` bit patterns.
 fn f32_vec(r: &mut Record<'_>, n: usize, what: &str) -> Result<Vec<f32>, ParseError> {
     (0..n).map(|_| r.f32(what)).collect()
@@ -210,7 +193,7 @@ impl PlantTrace {
             let state = f32_vec(&mut r, states.len(), "state")?;
             r.keyword("control")?;
             let control = f32_vec(&mut r, controls.len(), "control")?;
-            let fault = fault(&mut r)?;
+            let fault = r.fault()?;
             r.finish()?;
             steps.push(PlantStep {
                 t,
@@ -219,10 +202,7 @@ impl PlantTrace {
                 fault,
             });
         }
-        let mut r = lines.record("end")?;
-        r.keyword("end")?;
-        r.finish()?;
-        lines.finish()?;
+        lines.end()?;
         Ok(PlantTrace {
             plant,
             scenario,
@@ -368,10 +348,7 @@ impl PlantTrace {
                 words(&s.state),
                 words(&s.control)
             )?;
-            match &s.fault {
-                None => writeln!(out, " ok")?,
-                Some(name) => writeln!(out, " fault {name}")?,
-            }
+            writeln!(out, "{}", fault_words(&s.fault))?;
         }
         writeln!(out, "end")
     }

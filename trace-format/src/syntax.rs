@@ -190,6 +190,14 @@ impl<'a> Lines<'a> {
         Ok(n)
     }
 
+    /// Reads the last record, `end`, and checks that nothing follows it.
+    pub fn end(&mut self) -> Result<(), ParseError> {
+        let mut r = self.record("end")?;
+        r.keyword("end")?;
+        r.finish()?;
+        self.finish()
+    }
+
     /// Checks that no record is left (after the last, `end`).
     pub fn finish(&mut self) -> Result<(), ParseError> {
         match self.next_record() {
@@ -208,6 +216,24 @@ pub struct Record<'a> {
 }
 
 impl<'a> Record<'a> {
+    /// The words that end a `step` record, in both formats: `ok`, or `fault NAME` (the
+    /// name of the planner's error, ASCII letters and digits); `None` for `ok`.
+    pub fn fault(&mut self) -> Result<Option<String>, ParseError> {
+        match self.word("ok or fault")? {
+            "ok" => Ok(None),
+            "fault" => {
+                let name = self.word("fault name")?;
+                if !name.bytes().all(|b| b.is_ascii_alphanumeric()) {
+                    return Err(self.error(format!(
+                        "fault name {name:?}: expected ASCII letters and digits"
+                    )));
+                }
+                Ok(Some(name.to_owned()))
+            }
+            other => Err(self.error(format!("{other:?}: expected ok or fault NAME"))),
+        }
+    }
+
     /// The record's line number (from 1).
     pub fn line(&self) -> usize {
         self.line
@@ -305,5 +331,14 @@ impl<'a> Record<'a> {
             None => Ok(()),
             Some(w) => Err(self.error(format!("unexpected `{w}` at the end of the line"))),
         }
+    }
+}
+
+/// The words that end a `step` line as both formats write them, after a space: ` ok`, or
+/// ` fault NAME` ([`Record::fault`] reads them back).
+pub(crate) fn fault_words(fault: &Option<String>) -> String {
+    match fault {
+        None => " ok".to_owned(),
+        Some(name) => format!(" fault {name}"),
     }
 }

@@ -1,6 +1,6 @@
 //! A whole trace as plain data, read from and written to its text.
 
-use crate::syntax::{hex, Lines, ParseError, Record};
+use crate::syntax::{fault_words, hex, Lines, ParseError, Record};
 use crate::{MAGIC, VERSION};
 use std::fmt::{self, Write as _};
 
@@ -324,19 +324,7 @@ impl Trace {
             }
             r.keyword("control")?;
             let control = r.f32_array::<2>("control")?;
-            let fault = match r.word("ok or fault")? {
-                "ok" => None,
-                "fault" => {
-                    let name = r.word("fault name")?;
-                    if !name.bytes().all(|b| b.is_ascii_alphanumeric()) {
-                        return Err(r.error(format!(
-                            "fault name {name:?}: expected ASCII letters and digits"
-                        )));
-                    }
-                    Some(name.to_owned())
-                }
-                other => return Err(r.error(format!("{other:?}: expected ok or fault NAME"))),
-            };
+            let fault = r.fault()?;
             r.finish()?;
             steps.push(Step {
                 t,
@@ -346,10 +334,7 @@ impl Trace {
                 fault,
             });
         }
-        let mut r = lines.record("end")?;
-        r.keyword("end")?;
-        r.finish()?;
-        lines.finish()?;
+        lines.end()?;
         Ok(Trace {
             scenario,
             outcome,
@@ -420,10 +405,7 @@ impl Trace {
                 write!(out, " agent {} {}", hex_list(state), hex(*p))?;
             }
             write!(out, " control {}", hex_list(&s.control))?;
-            match &s.fault {
-                None => writeln!(out, " ok")?,
-                Some(name) => writeln!(out, " fault {name}")?,
-            }
+            writeln!(out, "{}", fault_words(&s.fault))?;
         }
         writeln!(out, "end")
     }
