@@ -51,11 +51,7 @@ fn c_output() -> &'static str {
 
 /// The C program's lines that start with `prefix `.
 fn lines(prefix: &str) -> Vec<&'static str> {
-    let prefix = format!("{prefix} ");
-    c_output()
-        .lines()
-        .filter(|l| l.starts_with(&prefix))
-        .collect()
+    support::lines_of(c_output(), prefix)
 }
 
 fn step_line(run: &str, t: u32, status: i32, u: Control) -> String {

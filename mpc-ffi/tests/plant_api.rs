@@ -14,6 +14,9 @@
 #[allow(dead_code)]
 #[path = "../examples/mass_ffi/mass.rs"]
 mod mass;
+#[allow(dead_code)]
+#[path = "../examples/mass_ffi/plant.rs"]
+mod plant;
 
 use core::ffi::{c_void, CStr};
 use core::mem::size_of_val;

@@ -15,9 +15,12 @@
     clippy::indexing_slicing
 )]
 
-#[allow(dead_code)]
+#[allow(dead_code, unused_imports)]
 #[path = "../examples/mass_ffi/mass.rs"]
 mod mass;
+#[allow(dead_code)]
+#[path = "../examples/mass_ffi/plant.rs"]
+mod plant;
 
 use mass::{config, ocd_mass, MassPlanner, Reach, MASS};
 use mpc_core::{Auto, AutoFeatures, Dynamics, Fault, Libm, SVector};
@@ -64,11 +67,7 @@ fn c_output() -> &'static str {
 
 /// The C program's lines that start with `prefix `.
 fn lines(prefix: &str) -> Vec<&'static str> {
-    let prefix = format!("{prefix} ");
-    c_output()
-        .lines()
-        .filter(|l| l.starts_with(&prefix))
-        .collect()
+    support::lines_of(c_output(), prefix)
 }
 
 fn direct() -> MassPlanner {

@@ -15,3 +15,4 @@
 #![no_std]
 
 pub mod mass;
+pub mod plant;

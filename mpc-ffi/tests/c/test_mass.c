@@ -18,31 +18,17 @@
 
 #include "ocd_mass.h"
 
+#include "check.h"
+
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-static int failures = 0;
-
-#define CHECK(cond)                                                                         \
-    do {                                                                                    \
-        if (!(cond)) {                                                                      \
-            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond);      \
-            failures++;                                                                     \
-        }                                                                                   \
-    } while (0)
-
 static const float UNTOUCHED = 12345.0f;
 static const float W[OCD_MASS_FEATURE_COUNT] = {1.0f, 0.1f};
 
 static ocd_mass_storage planner;
-
-static uint32_t bits(float x) {
-    uint32_t b;
-    memcpy(&b, &x, sizeof b);
-    return b;
-}
 
 /* The point mass of examples/mass_ffi with dt = 0.1, in float, as the Rust side
  * computes it (Real::lit(0.1) is 0.1f). */

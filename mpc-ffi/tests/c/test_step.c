@@ -17,29 +17,15 @@
 
 #include "ocd_mpc.h"
 
+#include "check.h"
+
 #include <inttypes.h>
 #include <math.h>
 #include <stdio.h>
 #include <string.h>
 
-static int failures = 0;
-
-#define CHECK(cond)                                                                         \
-    do {                                                                                    \
-        if (!(cond)) {                                                                      \
-            fprintf(stderr, "%s:%d: check failed: %s\n", __FILE__, __LINE__, #cond);      \
-            failures++;                                                                     \
-        }                                                                                   \
-    } while (0)
-
 /* pi/2 rounded to float, written exactly. */
 static const float HALF_PI = 0x1.921fb6p+0f;
-
-static uint32_t bits(float x) {
-    uint32_t b;
-    memcpy(&b, &x, sizeof b);
-    return b;
-}
 
 static void print_step(const char *run, uint32_t t, int32_t status, ocd_control u) {
     printf("%s %" PRIu32 " %" PRId32 " %08" PRIx32 " %08" PRIx32 "\n", run, t, status,

@@ -166,3 +166,11 @@ pub fn syntax_check(compiler: &str, args: &[&str], includes: &[PathBuf], source:
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// The lines of a C program's output `output` that start with the word `prefix` (and a
+/// space).
+#[allow(dead_code)]
+pub fn lines_of<'a>(output: &'a str, prefix: &str) -> Vec<&'a str> {
+    let prefix = format!("{prefix} ");
+    output.lines().filter(|l| l.starts_with(&prefix)).collect()
+}
