@@ -15,10 +15,10 @@
 //!
 //! The 16 lowercase hex digits are [`fnv1a64`] of the JSON after the space (exactly the
 //! bytes up to the newline). The **header** is written once, whole, atomically
-//! ([`write_atomically`](crate::output_file::write_atomically)) when the search starts; it pins everything the fitness depends
+//! ([`write_atomically`]) when the search starts; it pins everything the fitness depends
 //! on: `format` ([`JOURNAL_FORMAT`]), `settings` (every [`Settings`] field, including
 //! the scenario as given, the math and the seed), `optimizer` (the method: `cmaes` or
-//! `random`), `scenario` (`name`, `toml`: the scenario's canonical text, [`Task::to_toml`](host_sim::task::Task::to_toml),
+//! `random`), `scenario` (`name`, `toml`: the scenario's canonical text, [`Task::to_toml`],
 //! which is the same for the same scenario however its file is written, and `fnv1a64`: that
 //! text's checksum), `plant`, `feature_names`, `starts`, `baseline` (the true weights,
 //! normalized, and their fitness), `provenance` (the crate version, the git commit,
@@ -29,15 +29,15 @@
 //! CMA-ES had no active update, is refused the same way). Each **generation record** is `{"generation": k, "evaluations":
 //! [{"weights": [...], "fitness": f}, ...], "optimizer_fnv1a64": "<16 hex digits>"}`: its
 //! evaluations in order (a non-finite fitness as the string `"NaN"` or `"inf"`) and the
-//! checksum of the optimizer's state after it ([`Cmaes::state_digest`](crate::cmaes::Cmaes::state_digest); for random
+//! checksum of the optimizer's state after it ([`Cmaes::state_digest`]; for random
 //! search, FNV-1a of the generator's words; for a portfolio, `settings.strategy` other
-//! than `single`, FNV-1a of the portfolio's JSON, [`Portfolio::state_digest`](crate::portfolio::Portfolio::state_digest)), and, in
+//! than `single`, FNV-1a of the portfolio's JSON, [`Portfolio::state_digest`]), and, in
 //! a timed search (`--time`, `--plot`), `"seconds"`: the wall time since the search
 //! started, which a resumed search carries on from. A record is appended (then
 //! `fsync`ed) after each generation, so the cost of a checkpoint is one line, whatever
 //! the history's length.
 //!
-//! **Resuming** ([`Search::resume_with_problem`](crate::search::Search::resume_with_problem)) builds the search afresh from the
+//! **Resuming** ([`Search::resume_with_problem`]) builds the search afresh from the
 //! settings (this build samples the starts and evaluates the baseline) and checks the
 //! header against it: other settings are refused naming each setting that differs, an
 //! edited scenario naming the first fields of its TOML that differ (`robot.friction` is
@@ -50,7 +50,7 @@
 //! population, generator state or count comes from it, and a journal larger than any of
 //! its settings could write is refused before it is read. A last line that is
 //! incomplete (no newline: a torn write) or fails its checksum is **dropped with a
-//! warning** ([`Search::warnings`](crate::search::Search::warnings)) and cut off before the next append; a damaged line
+//! warning** ([`Search::warnings`]) and cut off before the next append; a damaged line
 //! with lines after it is an error naming the line and the record, as is any field that
 //! fails the checks above.
 //!
@@ -63,8 +63,16 @@
 //! as a journal. It records no scenario, so only its starts and baseline pin it (a
 //! warning says so).
 //!
-//! The command line holds an [`OutputLock`](crate::output_file::OutputLock) on `<out>.lock` while a search runs, so two
+//! The command line holds an [`OutputLock`] on `<out>.lock` while a search runs, so two
 //! searches never write the same checkpoint.
+//!
+//! [`write_atomically`]: crate::output_file::write_atomically
+//! [`Task::to_toml`]: host_sim::task::Task::to_toml
+//! [`Cmaes::state_digest`]: crate::cmaes::Cmaes::state_digest
+//! [`Portfolio::state_digest`]: crate::portfolio::Portfolio::state_digest
+//! [`Search::resume_with_problem`]: crate::search::Search::resume_with_problem
+//! [`Search::warnings`]: crate::search::Search::warnings
+//! [`OutputLock`]: crate::output_file::OutputLock
 
 use crate::cmaes;
 use crate::fnv::fnv1a64;

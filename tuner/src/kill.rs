@@ -14,9 +14,11 @@ pub const KILL_AT_VAR: &str = "OCD_TUNER_KILL_AT";
 /// A point where a crash test may kill the process: if [`KILL_AT_VAR`] is `N` and this is
 /// the `N`-th call, prints `phase` to standard error and kills the process with SIGKILL
 /// (no destructors, no flushing: as `kill -9` from outside). The points are before every
-/// generation, halfway through every [`write_atomically`](crate::output_file::write_atomically) (the journal's first write),
+/// generation, halfway through every [`write_atomically`] (the journal's first write),
 /// halfway through every record appended to the journal and, in the command line, after
 /// the result is written and before the checkpoint is removed.
+///
+/// [`write_atomically`]: crate::output_file::write_atomically
 pub fn kill_point(phase: &dyn Fn() -> String) {
     static TARGET: OnceLock<Option<usize>> = OnceLock::new();
     static COUNT: AtomicUsize = AtomicUsize::new(0);

@@ -2,7 +2,7 @@
 //! closed-loop rollouts over a fixed set of start states; CMA-ES or random search
 //! proposes candidates until the evaluation budget is spent.
 //!
-//! A search works on any plant: its scenario is a [`Task`](host_sim::task::Task) loaded through a
+//! A search works on any plant: its scenario is a [`Task`] loaded through a
 //! [`Registry`] (the paper's car by default, [`Registry::car`]), and a start state is a
 //! `Vec<f32>` in the plant's state order.
 //!
@@ -26,6 +26,8 @@
 //! `run.time_limit_seconds`, `trajectory`). The limit counts the current invocation's
 //! time only (a resumed search gets its `--time` afresh) and never stops a search before
 //! the paper's 85 evaluations.
+//!
+//! [`Task`]: host_sim::task::Task
 
 mod resume;
 
@@ -671,7 +673,8 @@ impl Search {
         &self.problem
     }
 
-    /// The scenario's canonical TOML ([`Task::to_toml`](host_sim::task::Task::to_toml)), as the journal pins it.
+    /// The scenario's canonical TOML ([`Task::to_toml`](host_sim::task::Task::to_toml)), as
+    /// the journal pins it.
     pub fn scenario_toml(&self) -> &str {
         &self.scenario_toml
     }
