@@ -1,7 +1,6 @@
 //! Baking: the committed weight files are exactly what `tuner bake` makes of the
 //! committed results, the header compiles warning-free, and bad inputs are refused.
 
-use std::path::PathBuf;
 use tuner::bake::{generate, load, Baked};
 mod support;
 use support::root;
@@ -10,15 +9,7 @@ use support::root;
 /// command was given them (relative to the root).
 fn shipped() -> Vec<Baked> {
     let names = ["finite-horizon", "local-opt", "replanning"];
-    let paths: Vec<PathBuf> = names
-        .iter()
-        .map(|n| root().join(format!("results/{n}.json")))
-        .collect();
-    let mut baked = load(&paths).expect("the committed results load");
-    for (b, n) in baked.iter_mut().zip(names) {
-        b.path = format!("results/{n}.json");
-    }
-    baked
+    support::baked(&names.map(|n| format!("results/{n}.json")))
 }
 
 #[test]

@@ -25,12 +25,7 @@ const RESULTS: [&str; 2] = ["pendulum-swing-up.json", "pendulum-balance.json"];
 ///     --rust tuner/tests/data/pendulum.rs --header tuner/tests/data/pendulum.h
 /// ```
 fn pendulum() -> Vec<Baked> {
-    let paths: Vec<PathBuf> = RESULTS.iter().map(|n| root().join(DATA).join(n)).collect();
-    let mut baked = load(&paths).expect("the checked-in results load");
-    for (b, n) in baked.iter_mut().zip(RESULTS) {
-        b.path = format!("{DATA}/{n}");
-    }
-    baked
+    support::baked(&RESULTS.map(|n| format!("{DATA}/{n}")))
 }
 
 #[test]

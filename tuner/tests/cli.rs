@@ -14,15 +14,8 @@ fn dir(name: &str) -> PathBuf {
 }
 
 fn tuner(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .output()
-        .expect("tuner runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (status, out, err) = support::output_text(&mut support::command(args));
+    (status.success(), out, err)
 }
 
 #[test]
@@ -418,16 +411,8 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
 }
 
 fn tuner_code(args: &[&str], cwd: &Path) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("tuner runs");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (status, out, err) = support::output_text(support::command(args).current_dir(cwd));
+    (status.code(), out, err)
 }
 
 #[test]

@@ -4,7 +4,7 @@
 #![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::{Command, ExitStatus, Output};
 
 /// A fresh scratch folder `tuner-<test>-<pid>-<name>` under the target directory's
 /// tmp folder (`CARGO_TARGET_TMPDIR`): removed if it is there, then created.
@@ -68,4 +68,21 @@ pub fn text(b: &[u8]) -> String {
 /// `&str`s of owned strings, for a command line.
 pub fn strs(v: &[String]) -> Vec<&str> {
     v.iter().map(String::as_str).collect()
+}
+
+/// Runs `cmd` to its end: its exit status, standard output and standard error as text.
+pub fn output_text(cmd: &mut Command) -> (ExitStatus, String, String) {
+    let out = cmd.output().expect("tuner runs");
+    (out.status, text(&out.stdout), text(&out.stderr))
+}
+
+/// Loads the result files at `paths` (relative to the workspace root) for baking, each
+/// named by its path as given, as the bake command names the files it was given.
+pub fn baked(paths: &[String]) -> Vec<tuner::bake::Baked> {
+    let full: Vec<PathBuf> = paths.iter().map(|p| root().join(p)).collect();
+    let mut baked = tuner::bake::load(&full).expect("the committed results load");
+    for (b, p) in baked.iter_mut().zip(paths) {
+        b.path = p.clone();
+    }
+    baked
 }
