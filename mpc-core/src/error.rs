@@ -1,11 +1,10 @@
 //! What can go wrong in a step, and what the controller does then.
 
 use crate::driving::Control;
-use crate::real::Real;
 use core::fmt;
 
 /// Why a step was refused or failed. Each comes with the safe control
-/// ([`Fault::control`], [`safe_control`]).
+/// ([`Fault::control`], [`crate::safe_control`] for the car).
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
 #[non_exhaustive]
@@ -75,16 +74,6 @@ impl fmt::Display for Error {
 
 impl core::error::Error for Error {}
 
-/// The car's control with every error: brake at half the maximum
-/// deceleration (`acc = -4`) and hold the heading (`steer = 0`). It is finite and inside
-/// the paper's control limits; a caller with a better fallback can use its own.
-pub fn safe_control<R: Real>() -> Control<R> {
-    Control {
-        acc: R::lit(-4.0),
-        steer: R::ZERO,
-    }
-}
-
 /// A failed step: why, and the plant's safe control `U` to apply instead (the car's
 /// [`Control`] unless said).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -92,19 +81,9 @@ pub fn safe_control<R: Real>() -> Control<R> {
 pub struct Fault<U = Control<f32>> {
     /// What went wrong.
     pub error: Error,
-    /// The control to apply: always the plant's safe control ([`safe_control`] for the
-    /// car).
+    /// The control to apply: always the plant's safe control ([`crate::safe_control`] for
+    /// the car).
     pub control: U,
-}
-
-impl<R: Real> Fault<Control<R>> {
-    /// The car's fault for `error`, with its safe control.
-    pub fn new(error: Error) -> Self {
-        Self {
-            error,
-            control: safe_control(),
-        }
-    }
 }
 
 impl<U> fmt::Display for Fault<U> {

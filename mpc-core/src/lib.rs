@@ -172,11 +172,12 @@ pub mod tuned;
 pub mod vector;
 
 pub use autodiff::{Auto, AutoCost, AutoFeatures, Dual, Dynamics};
+pub use driving::safe_control;
 pub use driving::{
     feature_name, Agent, AgentPosition, Combine, Control, Driving, FeatureParams, FeatureVec,
     Features, Model, Observation, PlanIndexing, Planner, State, Weights,
 };
-pub use error::{safe_control, Error, Fault};
+pub use error::{Error, Fault};
 /// The fixed-capacity containers of [`Config::inits`].
 pub use heapless;
 pub use math::{DefaultMath, Libm, Libm64, Math, MathName};

@@ -38,7 +38,7 @@ impl Dynamics<4, 2> for AutoCar {
     }
 
     fn safe_control(&self) -> [f64; 2] {
-        let u = crate::error::safe_control::<f64>();
+        let u = super::safe_control::<f64>();
         [u.acc, u.steer]
     }
 

@@ -13,6 +13,7 @@
 pub mod auto;
 pub(crate) mod features;
 pub(crate) mod model;
+mod safe;
 
 use crate::error::{Error, Fault};
 use crate::math::{DefaultMath, Math};
@@ -27,6 +28,7 @@ pub use features::{
 };
 use model::advance;
 pub use model::{Control, Model, State, Tape};
+pub use safe::safe_control;
 
 /// Which entries of another car's known control plan the planner uses at time `t`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -149,7 +151,7 @@ impl<R: Real> Plant<R> for Model<R> {
     }
 
     fn safe_control(&self) -> Control<R> {
-        crate::error::safe_control()
+        safe_control()
     }
 
     #[inline(always)]
