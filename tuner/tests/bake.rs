@@ -1,30 +1,15 @@
 //! Baking: the committed weight files are exactly what `tuner bake` makes of the
 //! committed results, the header compiles warning-free, and bad inputs are refused.
 
-use std::path::{Path, PathBuf};
 use tuner::bake::{generate, load, Baked};
-
-/// The workspace root (the tuner's parent directory).
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
-}
+mod support;
+use support::root;
 
 /// The shipped results, read from the workspace root, with the paths as the bake
 /// command was given them (relative to the root).
 fn shipped() -> Vec<Baked> {
     let names = ["finite-horizon", "local-opt", "replanning"];
-    let paths: Vec<PathBuf> = names
-        .iter()
-        .map(|n| root().join(format!("results/{n}.json")))
-        .collect();
-    let mut baked = load(&paths).expect("the committed results load");
-    for (b, n) in baked.iter_mut().zip(names) {
-        b.path = format!("results/{n}.json");
-    }
-    baked
+    support::baked(&names.map(|n| format!("results/{n}.json")))
 }
 
 #[test]

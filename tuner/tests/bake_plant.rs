@@ -6,13 +6,11 @@
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use tuner::bake::{generate, load, outputs, Baked};
+mod support;
+use support::root;
 
-/// The workspace root (the tuner's parent directory).
-fn root() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR"))
-        .parent()
-        .expect("workspace root")
-        .to_path_buf()
+fn temp(name: &str) -> PathBuf {
+    support::outside_dir("bake-plant", name)
 }
 
 const DATA: &str = "tuner/tests/data";
@@ -27,18 +25,7 @@ const RESULTS: [&str; 2] = ["pendulum-swing-up.json", "pendulum-balance.json"];
 ///     --rust tuner/tests/data/pendulum.rs --header tuner/tests/data/pendulum.h
 /// ```
 fn pendulum() -> Vec<Baked> {
-    let paths: Vec<PathBuf> = RESULTS.iter().map(|n| root().join(DATA).join(n)).collect();
-    let mut baked = load(&paths).expect("the checked-in results load");
-    for (b, n) in baked.iter_mut().zip(RESULTS) {
-        b.path = format!("{DATA}/{n}");
-    }
-    baked
-}
-
-fn temp(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-bake-plant-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    support::baked(&RESULTS.map(|n| format!("{DATA}/{n}")))
 }
 
 #[test]

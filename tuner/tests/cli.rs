@@ -6,27 +6,16 @@ use std::os::unix::process::ExitStatusExt as _;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 use std::time::Duration;
-
-fn tuner(args: &[&str]) -> (bool, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .output()
-        .expect("tuner runs");
-    (
-        out.status.success(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
-}
+mod support;
+use support::{s, strs};
 
 fn dir(name: &str) -> PathBuf {
-    let d = std::env::temp_dir().join(format!("tuner-cli-{}-{name}", std::process::id()));
-    std::fs::create_dir_all(&d).expect("temp dir");
-    d
+    support::outside_dir("cli", name)
 }
 
-fn s(p: &Path) -> &str {
-    p.to_str().expect("utf-8 path")
+fn tuner(args: &[&str]) -> (bool, String, String) {
+    let (status, out, err) = support::output_text(&mut support::command(args));
+    (status.success(), out, err)
 }
 
 #[test]
@@ -292,10 +281,6 @@ fn kill_at_every_point(name: &str, args: &[&str]) -> Vec<String> {
     phases
 }
 
-fn strs(v: &[String]) -> Vec<&str> {
-    v.iter().map(String::as_str).collect()
-}
-
 /// Checks the phases of [`kill_at_every_point`] for a budget of `generations`
 /// generations of 9, the last one `partial` or not.
 /// The journal's phases: its first write (the header, atomically), then per generation
@@ -426,16 +411,8 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
 }
 
 fn tuner_code(args: &[&str], cwd: &Path) -> (Option<i32>, String, String) {
-    let out = Command::new(env!("CARGO_BIN_EXE_tuner"))
-        .args(args)
-        .current_dir(cwd)
-        .output()
-        .expect("tuner runs");
-    (
-        out.status.code(),
-        String::from_utf8_lossy(&out.stdout).into_owned(),
-        String::from_utf8_lossy(&out.stderr).into_owned(),
-    )
+    let (status, out, err) = support::output_text(support::command(args).current_dir(cwd));
+    (status.code(), out, err)
 }
 
 #[test]
