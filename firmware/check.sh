@@ -49,13 +49,17 @@ log_controls() {
     awk '$1 == "step" && $3 == "t" { for (i = 1; i <= NF; i++) if ($i == "control") print $(i + 1), $(i + 2) }' "$1"
 }
 
-# The cart-pole: a 20-step copy of its swing-up scenario, with the weights the tuner
-# found for it (examples/cartpole/results/cartpole-swingup.json, baked into
-# cartpole::tuned, which the firmware flies); they give every feature a part, so the
-# check covers the arithmetic of every feature.
-plant_scenario=firmware/traces/cartpole-swingup-short.toml
-plant_weights=examples/cartpole/results/cartpole-swingup.json
-plant_name=cartpole-swingup-short
+# The cart-pole: 20-step copies of its swing-up scenario (firmware/traces/<name>.toml),
+# each with the weights the tuner found for it (examples/cartpole/results/*.json, baked
+# into cartpole::tuned, which the firmware flies); they give every feature a part, so
+# the check covers the arithmetic of every feature. The budget copy plans with the
+# Armijo method, so the check covers a method other than the paper's too.
+plant_weights_for() {
+    case "$1" in
+        cartpole-swingup-short) echo examples/cartpole/results/cartpole-swingup.json ;;
+        cartpole-swingup-budget-short) echo examples/cartpole/results/cartpole-swingup-budget.json ;;
+    esac
+}
 
 # The controls of a generic plant's trace or firmware log, one line of bit patterns
 # (every control entry) per step: the eight-digit words after `control`.
@@ -144,14 +148,17 @@ for scenario in "${scenarios[@]}"; do
     done
 done
 
-for math in "${maths[@]}"; do
-    name="$(trace_name "$plant_name" "$math")"
-    base="$work/${name%.trace}"
-    # Relative to the repository root, as for the car.
-    (cd "$root" && "$CARTPOLE_SIM" trace --scenario "$plant_scenario" --weights "$plant_weights" \
-        --math "$math" --out "$base.trace" >/dev/null)
-    check_trace "$base" "$name" "$(plant_features_for "$math")" 600 plant_controls \
-        plant_log_controls "$plant_name (cart-pole) $math"
+for plant_name in "${plant_names[@]}"; do
+    for math in "${maths[@]}"; do
+        name="$(trace_name "$plant_name" "$math")"
+        base="$work/${name%.trace}"
+        # Relative to the repository root, as for the car.
+        (cd "$root" && "$CARTPOLE_SIM" trace --scenario "firmware/traces/$plant_name.toml" \
+            --weights "$(plant_weights_for "$plant_name")" --math "$math" --out "$base.trace" \
+            >/dev/null)
+        check_trace "$base" "$name" "$(plant_features_for "$math")" 600 plant_controls \
+            plant_log_controls "$plant_name (cart-pole) $math"
+    done
 done
 
 if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then
@@ -159,4 +166,4 @@ if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then
     exit 1
 fi
 echo "host/target equality: every control of ${#scenarios[@]} scenarios x ${#maths[@]} math choices bit-identical"
-echo "host/target equality: every control of the cart-pole x ${#maths[@]} math choices bit-identical"
+echo "host/target equality: every control of ${#plant_names[@]} cart-pole traces x ${#maths[@]} math choices bit-identical"

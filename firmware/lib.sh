@@ -10,9 +10,9 @@ elf_dir="$fw/target/thumbv7em-none-eabihf/release"
 scenarios=(finite-horizon local-opt replanning)
 maths=(libm mixed fast)
 
-# The cart-pole's traces: a 20-step copy of its swing-up scenario (check.sh says which
-# weights it is recorded with).
-plant_name=cartpole-swingup-short
+# The cart-pole's traces: 20-step copies of its swing-up scenario and of the swing-up
+# with the budget planner (check.sh says which weights each is recorded with).
+plant_names=(cartpole-swingup-short cartpole-swingup-budget-short)
 
 # The QEMU command of .cargo/config.toml, counting instructions exactly.
 qemu=(qemu-system-arm -cpu cortex-m4 -machine netduinoplus2 -display none -serial null

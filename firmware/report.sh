@@ -160,11 +160,17 @@ done
 # The cart-pole: the same figures for its program (judged against no target: the
 # targets are the car's).
 plant_rows=()
-for math in "${maths[@]}"; do
-    base="$(base_for "$plant_name" "$math")"
-    measure "$base" "$plant_name (cart-pole) $math" "--features cartpole,$(features_for "$math")" 600 \
-        plant_defmt_controls
-    plant_rows+=("| $plant_name | $math | $figures")
+for plant_name in "${plant_names[@]}"; do
+    for math in "${maths[@]}"; do
+        base="$(base_for "$plant_name" "$math")"
+        measure "$base" "$plant_name (cart-pole) $math" "--features cartpole,$(features_for "$math")" 600 \
+            plant_defmt_controls
+        plant_rows+=("| $plant_name | $math | $figures")
+        if [ "$plant_name $math" = "cartpole-swingup-budget-short mixed" ]; then
+            budget_median="$median"
+            budget_max="$max"
+        fi
+    done
 done
 
 # The targets, judged on scenario 1.
@@ -200,8 +206,16 @@ per_sincos=$(((s1_libm_median - s1_mixed_median) / sincos_s1))
     echo "iterations, no context), built into the firmware with \`--features cartpole\` and"
     echo "replaying a generic plant's trace (format version 2) that \`cartpole-sim trace\` recorded"
     echo "from \`firmware/traces/cartpole-swingup-short.toml\` (the first 20 steps of its swing-up)"
-    echo "with weights that give every feature a part. Every control equals the host's bit for"
-    echo "bit. Its figures are not judged against the targets below, which are the car's."
+    echo "with weights that give every feature a part. \`cartpole-swingup-budget-short\` is the same"
+    echo "swing-up with the planner chosen for the budget (\`examples/cartpole/scenarios/cartpole-swingup-budget.toml\`:"
+    echo "the Armijo method, step 1 N, one initialization, 50 trial steps) and its own baked"
+    echo "weights. Every control equals the host's bit for bit. Their figures are not judged"
+    echo "against the targets below, which are the car's (the cart-pole's budget goal, ≤ 1.0 M"
+    echo "instructions per step with mixed math, is the budget row's)."
+    echo
+    echo "- Cart-pole budget, mixed math: median $(mega "$budget_median"), max $(mega "$budget_max");" \
+        "goal ≤ 1.0 M per step: $(pass "$budget_max" 1000000)."
+
     echo
     echo "| scenario | math | steps | instructions per step, median | max | flash, text output (KB) | flash, defmt (KB) | control step code (KB) | RAM (B) | stack, step (B) | stack, program (B) | RAM + stack (B) |"
     echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"

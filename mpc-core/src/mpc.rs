@@ -425,10 +425,16 @@ where
             stages,
             ..
         } = self;
+        // `black_box`: a planner in a `static` has the same address in every call, and
+        // the compiler would otherwise put that address in place of the references
+        // inside the search, losing what they say: that nothing else writes the plant,
+        // the cost or the stages while the search runs (then it repeats the work on the plant's constants at
+        // every predicted step; on a Cortex-M4F that is a soft-float `f64` to `f32`
+        // conversion per constant, measured at 2.8 times the work of the step).
         let (best, best_plan) = search::<P, C, T, M, K>(
-            plant,
-            cost,
-            stages,
+            core::hint::black_box(&*plant),
+            core::hint::black_box(&*cost),
+            core::hint::black_box(&*stages),
             config,
             Buffers { u, du, tape, dx },
             (&x0, &w, terminal, t),

@@ -35,6 +35,7 @@ mod instructions;
 use cartpole::{CartPole, SwingUp};
 use cartpole_hand::{HandCartPole, HandSwingUp};
 use core::f32::consts::{FRAC_PI_2, PI};
+use core::hint::black_box;
 use cortex_m as _;
 use cortex_m_rt::entry;
 use cortex_m_semihosting::{debug, hprintln};
@@ -106,8 +107,12 @@ fn main() -> ! {
         debug::exit(debug::EXIT_FAILURE);
     }
 
-    // Scenario 1 from its nominal start, with its true weights.
-    let model = Model::paper(1.0);
+    // Scenario 1 from its nominal start, with its true weights. Every plant's constants
+    // go through `black_box`: as in a firmware that reads them from a trace, a file or
+    // its own configuration, the compiler cannot fold them into the code (a constant
+    // model would let it remove work a real program does, the `f64` to `f32`
+    // conversions of a plant's constants above all).
+    let model = black_box(Model::paper(1.0));
     let robot = State::new(0.0, -0.9, 0.8, FRAC_PI_2);
     let other = State::new(0.0, -0.6, 0.5, FRAC_PI_2);
     let weights = Weights::new(5.0, [0.0, 0.0, 0.0], 6.0, 50.0, 50.0);
@@ -141,7 +146,7 @@ fn main() -> ! {
     hprintln!("car_auto {} {}", n, micro(u));
 
     // The swing-up from hanging down, with its true weights.
-    let p = CartPole::CLASSIC;
+    let p = black_box(CartPole::CLASSIC);
     let x0 = SVector::from([0.0f32, 0.0, PI, 0.0]);
     let w = SVector::from([1.0f32, 0.1, 0.01, 1.0, 0.0, 0.0]);
     let hand = POLE_HAND.insert(Mpc::new(
