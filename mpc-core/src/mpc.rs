@@ -506,8 +506,10 @@ type Input<'a, P, C, T, R> = (
 /// them, and moves the work on their constants (a plant's `f64` constants rounded to
 /// `f32`, say, which is a soft-float call on a single-precision FPU) out of the loops.
 ///
-/// Each method is its own copy of the search (`METHOD` is `Method as u8`), so that the
-/// paper's planner compiles to the same loop as before the other methods existed.
+/// The paper's method is a copy of the search of its own, so that it compiles to the
+/// same loop as before the other methods existed; the projected methods share a second
+/// copy (one copy per method made the builds of crates with many planners twice as
+/// slow).
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn search<P, C, T, M, const K: usize>(
@@ -526,26 +528,20 @@ where
     C: Cost<M::R, P>,
     T: TerminalCost<M::R, P::State> + ?Sized,
 {
-    const G: u8 = Method::Gradient as u8;
-    const PG: u8 = Method::Projected as u8;
-    const A: u8 = Method::Armijo as u8;
-    match config.method {
-        Method::Gradient => search_with::<P, C, T, M, K, G>(
+    if config.method == Method::Gradient {
+        search_with::<P, C, T, M, K, false>(
             plant, cost, stages, config, bufs, input, warm, previous,
-        ),
-        Method::Projected => search_with::<P, C, T, M, K, PG>(
-            plant, cost, stages, config, bufs, input, warm, previous,
-        ),
-        Method::Armijo => search_with::<P, C, T, M, K, A>(
-            plant, cost, stages, config, bufs, input, warm, previous,
-        ),
+        )
+    } else {
+        search_with::<P, C, T, M, K, true>(plant, cost, stages, config, bufs, input, warm, previous)
     }
 }
 
-/// [`search`] for the method numbered `METHOD`.
+/// [`search`]: the paper's method alone (`PROJECTED = false`), or the methods that
+/// project onto the control box (`PROJECTED = true`, chosen at run time among them).
 #[allow(clippy::too_many_arguments)]
 #[inline(never)]
-fn search_with<P, C, T, M, const K: usize, const METHOD: u8>(
+fn search_with<P, C, T, M, const K: usize, const PROJECTED: bool>(
     plant: &P,
     cost: &C,
     stages: &[C::Stage; K],
@@ -579,7 +575,7 @@ where
     let lr = config.learning_rate;
     let mut best: Option<(M::R, usize)> = None;
     let mut best_plan = *previous;
-    let (lo, hi) = if METHOD == Method::Gradient as u8 {
+    let (lo, hi) = if !PROJECTED {
         (P::Control::ZERO, P::Control::ZERO)
     } else {
         control_box::<P, M::R>(pass.plant)
@@ -590,7 +586,12 @@ where
             Some(u0) => *bufs.u = [*u0; K],
             None => *bufs.u = shifted(previous),
         }
-        let cost = match Method::from_u8(METHOD).unwrap_or(Method::Gradient) {
+        let method = if PROJECTED {
+            config.method
+        } else {
+            Method::Gradient
+        };
+        let cost = match method {
             Method::Gradient => {
                 for _ in 0..config.iterations {
                     pass.forward::<M, false>(bufs.u, bufs.tape, bufs.dx, bufs.du);
