@@ -168,7 +168,7 @@ for plant_name in "${plant_names[@]}"; do
         plant_rows+=("| $plant_name | $math | $figures")
         if [ "$plant_name $math" = "cartpole-swingup-budget-short mixed" ]; then
             budget_median="$median"
-            budget_max="$max"
+            budget_max="$(log_value "$base.log" "instructions per step:" max)"
         fi
     done
 done

@@ -672,15 +672,15 @@ where
             if COST {
                 cost += *wi * f.re;
             }
-            // Only the entries the feature's mask allows: the others are zero, and
-            // where the mask is known at compile time the products are not computed.
-            // (`-0.0` leaves a sum unchanged, sign of zero included, so the compiler
-            // drops the addition too.)
-            for (k, (o, d)) in dx.iter_mut().zip(f.dx.iter()).enumerate() {
-                *o += or_neg_zero(*wi * *d, bit(f.mask, k));
+            // Every entry, masked or not (a masked entry is zero and adds a zero): a
+            // branch-free loop the compiler vectorizes on the host, where a masked one is
+            // not unrolled and tests a bit per entry (x86-64: 4 times slower for the
+            // car); on the M4F the masked loop saved 1–6 %.
+            for (o, d) in dx.iter_mut().zip(f.dx.iter()) {
+                *o += *wi * *d;
             }
-            for (j, (o, d)) in du.iter_mut().zip(f.du.iter()).enumerate() {
-                *o += or_neg_zero(*wi * *d, bit(f.mask, NX + j));
+            for (o, d) in du.iter_mut().zip(f.du.iter()) {
+                *o += *wi * *d;
             }
         }
         StageEval { cost, dx, du }
