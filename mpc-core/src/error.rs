@@ -41,6 +41,9 @@ pub enum Error {
     /// Every candidate plan ended with a non-finite cost or control: the input was finite
     /// but so extreme that the prediction overflowed.
     NumericalFailure,
+    /// The configuration names a planner method this build does not have (mpc-core's
+    /// feature `planner-methods` is off).
+    MethodNotBuilt,
 }
 
 impl Error {
@@ -62,6 +65,9 @@ impl Error {
             Error::NonFiniteInitialization => "an initial control is not finite",
             Error::InvalidModel => "a model constant is not finite or out of range",
             Error::NumericalFailure => "every candidate plan overflowed",
+            Error::MethodNotBuilt => {
+                "the planner method is not built in (mpc-core feature planner-methods)"
+            }
         }
     }
 }

@@ -131,6 +131,9 @@ impl<R: Real, U: Vector<R>> Config<R, U> {
         if self.inits.is_empty() && !self.warm_start {
             return Err(Error::NoInitializations);
         }
+        if self.method != Method::Gradient && !cfg!(feature = "planner-methods") {
+            return Err(Error::MethodNotBuilt);
+        }
         Ok(())
     }
 
@@ -528,13 +531,14 @@ where
     C: Cost<M::R, P>,
     T: TerminalCost<M::R, P::State> + ?Sized,
 {
-    if config.method == Method::Gradient {
-        search_with::<P, C, T, M, K, false>(
+    // Without the feature `Config::validate` has refused the other methods already.
+    #[cfg(feature = "planner-methods")]
+    if config.method != Method::Gradient {
+        return search_with::<P, C, T, M, K, true>(
             plant, cost, stages, config, bufs, input, warm, previous,
-        )
-    } else {
-        search_with::<P, C, T, M, K, true>(plant, cost, stages, config, bufs, input, warm, previous)
+        );
     }
+    search_with::<P, C, T, M, K, false>(plant, cost, stages, config, bufs, input, warm, previous)
 }
 
 /// [`search`]: the paper's method alone (`PROJECTED = false`), or the methods that
@@ -927,6 +931,19 @@ mod tests {
     const W: SVector<f32, 2> = SVector::from_array_storage(nalgebra::ArrayStorage([[1.0, 1.0]]));
 
     #[test]
+    #[cfg(not(feature = "planner-methods"))]
+    fn without_the_feature_the_other_methods_are_refused() {
+        for method in [Method::Projected, Method::Armijo] {
+            let mut p = planner(method, 0.5, 0.0, 1.0);
+            let fault = p.plan(&X0, &(), 0, &W).expect_err("not built");
+            assert_eq!(fault.error, Error::MethodNotBuilt);
+            assert_eq!(fault.control[0], 0.0);
+        }
+        let mut p = planner(Method::Gradient, 0.5, 0.0, 1.0);
+        assert!(p.plan(&X0, &(), 0, &W).is_ok());
+    }
+
+    #[test]
     fn the_papers_method_is_the_default_and_names_round_trip() {
         assert_eq!(Method::default(), Method::Gradient);
         assert_eq!(crate::Config::paper().method, Method::Gradient);
@@ -940,6 +957,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "planner-methods")]
     fn a_control_at_its_limit_moves_back_with_projection_only() {
         // The target lies behind: the plan must push with a negative force. From the
         // upper limit the plain gradient sees the saturated force's zero derivative.
@@ -958,6 +976,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "planner-methods")]
     fn armijo_does_not_depend_on_the_cost_scale() {
         // Scaling the cost by a power of two is exact in floating point: the Armijo
         // planner's plan is the same bits, the plain gradient's is not.
@@ -974,6 +993,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "planner-methods")]
     fn armijo_only_takes_steps_that_lower_the_predicted_cost() {
         for step in [0.01f32, 0.5, 5.0, 500.0] {
             let mut p = planner(Method::Armijo, step, 0.0, 1.0);
@@ -988,6 +1008,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "planner-methods")]
     fn each_method_keeps_to_its_worst_case_of_passes() {
         const K: u32 = 10;
         let iterations = 30;
@@ -1019,6 +1040,7 @@ mod tests {
     }
 
     #[test]
+    #[cfg(feature = "planner-methods")]
     fn bad_and_extreme_input_gets_an_error_or_a_limited_control_with_every_method() {
         for method in Method::ALL {
             let mut p = planner(method, 0.5, 0.0, 1.0);
