@@ -238,35 +238,7 @@ impl<R: Real, const L: usize, const N: usize> Cost<R, Model<R>> for Driving<L, N
         t: u32,
         stages: &mut [[AgentPosition<R>; N]],
     ) -> Result<(), Error> {
-        for (j, agent) in others.iter().enumerate() {
-            if !agent.state.is_finite() {
-                return Err(Error::NonFiniteAgent);
-            }
-            let p = agent.probability;
-            if !(p >= R::ZERO && p <= R::ONE) {
-                return Err(Error::InvalidProbability);
-            }
-            let mut x = wrap_heading(agent.state);
-            for (i, row) in stages.iter_mut().enumerate() {
-                let index = match self.plan_indexing {
-                    PlanIndexing::FromStart => i,
-                    PlanIndexing::FromNow => (t as usize).saturating_add(i),
-                };
-                let u = agent.plan.get(index).copied().unwrap_or_default();
-                if !u.is_finite() {
-                    return Err(Error::NonFiniteAgentPlan);
-                }
-                x = advance(plant, &x, M::sincos(x.h), &u, R::ZERO, false).0;
-                if let Some(slot) = row.get_mut(j) {
-                    *slot = AgentPosition {
-                        px: x.px,
-                        py: x.py,
-                        p,
-                    };
-                }
-            }
-        }
-        Ok(())
+        predict_others::<M, R, _, N>(self.plan_indexing, plant, others, t, stages, |s| s)
     }
 
     #[inline(always)]
