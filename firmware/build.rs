@@ -259,7 +259,7 @@ impl ToRust for Trace {
         let _ = writeln!(o, "}};");
         let inits: Vec<String> = self.inits.iter().map(control).collect();
         let _ = writeln!(o, "/// The planner's configuration.");
-        let _ = writeln!(o, "pub const CONFIG: Config = Config {{");
+        let _ = writeln!(o, "pub const CONFIG: Config<f32, Control> = Config {{");
         let _ = writeln!(o, "    iterations: {},", self.planner.iterations);
         let _ = writeln!(o, "    learning_rate: {},", f(self.planner.learning_rate));
         let _ = writeln!(

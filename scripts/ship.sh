@@ -6,7 +6,7 @@
 #
 # 1. copies each result to results/<scenario>.json (the shipped results),
 # 2. bakes every shipped result (results/*.json, the new ones and those already there)
-#    into mpc-core/src/tuned.rs and include/ocd_weights.h (`tuner bake`),
+#    into mpc-core/src/driving/tuned.rs and include/ocd_weights.h (`tuner bake`),
 # 3. records the firmware traces with the baked weights, builds the firmware for the
 #    Cortex-M4F for every math choice, runs it under QEMU and compares every control
 #    with the host's bit for bit (`firmware/check.sh --update-traces`).
@@ -39,7 +39,7 @@ cd "$root"
 
 # What the script may change, saved so that a failure can put it back.
 backup="$(mktemp -d "${TMPDIR:-/tmp}/ocd-ship.XXXXXX")"
-baked=(mpc-core/src/tuned.rs include/ocd_weights.h)
+baked=(mpc-core/src/driving/tuned.rs include/ocd_weights.h)
 added=()
 mkdir -p "$backup/results" "$backup/baked"
 cp -p results/*.json "$backup/results/" 2>/dev/null || true
@@ -99,5 +99,5 @@ if [ -n "${OCD_TUNER:-}" ]; then
 else
     tuner=(cargo run --release --quiet -p tuner --)
 fi
-"${tuner[@]}" bake "${shipped[@]}" --rust mpc-core/src/tuned.rs --header include/ocd_weights.h
+"${tuner[@]}" bake "${shipped[@]}" --rust mpc-core/src/driving/tuned.rs --header include/ocd_weights.h
 bash firmware/check.sh --update-traces

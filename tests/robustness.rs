@@ -33,7 +33,7 @@ static PLANNED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize:
 /// How many steps were refused.
 static REFUSED: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
 
-fn check(r: Result<Control, Fault>, model: &Model) -> Result<(), TestCaseError> {
+fn check(r: Result<Control, Fault<Control>>, model: &Model) -> Result<(), TestCaseError> {
     use std::sync::atomic::Ordering::Relaxed;
     if r.is_ok() {
         PLANNED.fetch_add(1, Relaxed);
@@ -58,7 +58,7 @@ fn config(
     warm: bool,
     expectation: bool,
     from_now: bool,
-) -> (Config, Driving<3, 1>) {
+) -> (Config<f32, Control>, Driving<3, 1>) {
     let mut c = Config::paper();
     c.iterations = iterations;
     c.learning_rate = lr;
@@ -81,7 +81,7 @@ fn config(
 }
 
 fn step3<M: Math<R = f32>>(
-    (config, driving): (Config, Driving<3, 1>),
+    (config, driving): (Config<f32, Control>, Driving<3, 1>),
     robot: State,
     human: State,
     w: Weights<3>,

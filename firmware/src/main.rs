@@ -201,7 +201,7 @@ pub(crate) fn median_and_max(counts: &mut [u64]) -> (u64, u64) {
 fn control_step(
     planner: &mut Planner<K, L, N>,
     obs: &Observation<'_, N>,
-) -> Result<mpc_core::Control, mpc_core::Fault> {
+) -> Result<mpc_core::Control, mpc_core::Fault<mpc_core::Control>> {
     planner.step(obs, &WEIGHTS)
 }
 

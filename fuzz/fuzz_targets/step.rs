@@ -7,8 +7,8 @@
 
 use libfuzzer_sys::fuzz_target;
 use mpc_core::{
-    Driving, safe_control, Agent, Combine, Config, Control, Fast, Libm, Math, Mixed, Model, Observation,
-    PlanIndexing, Planner, State, Weights,
+    safe_control, Agent, Combine, Config, Control, Driving, Fast, Libm, Math, Mixed, Model,
+    Observation, PlanIndexing, Planner, State, Weights,
 };
 
 /// Reads `f32`s and small integers from the input, zero past its end.
@@ -37,7 +37,7 @@ impl Input<'_> {
     }
 }
 
-fn check(r: Result<Control, mpc_core::Fault>, m: &Model) {
+fn check(r: Result<Control, mpc_core::Fault<Control>>, m: &Model) {
     match r {
         Ok(u) => {
             assert!(
@@ -97,7 +97,8 @@ fn run<M: Math<R = f32>>(input: &mut Input<'_>) {
         input.f32(),
         input.f32(),
     );
-    let mut planner = Planner::<5, 3, 2, M>::new(model, Driving::new(collision, plan_indexing), config);
+    let mut planner =
+        Planner::<5, 3, 2, M>::new(model, Driving::new(collision, plan_indexing), config);
     let obs = Observation {
         t,
         robot,

@@ -1,6 +1,5 @@
 //! What can go wrong in a step, and what the controller does then.
 
-use crate::driving::Control;
 use core::fmt;
 
 /// Why a step was refused or failed. Each comes with the safe control
@@ -80,11 +79,10 @@ impl fmt::Display for Error {
 
 impl core::error::Error for Error {}
 
-/// A failed step: why, and the plant's safe control `U` to apply instead (the car's
-/// [`Control`] unless said).
+/// A failed step: why, and the plant's safe control `U` to apply instead.
 #[derive(Clone, Copy, Debug, PartialEq)]
 #[cfg_attr(feature = "defmt", derive(defmt::Format))]
-pub struct Fault<U = Control<f32>> {
+pub struct Fault<U> {
     /// What went wrong.
     pub error: Error,
     /// The control to apply: always the plant's safe control ([`crate::safe_control`] for

@@ -167,16 +167,17 @@ pub mod math;
 mod mpc;
 pub mod plant;
 mod real;
-pub mod terminal;
-pub mod tuned;
+mod terminal_cost;
 pub mod vector;
 
 pub use autodiff::{Auto, AutoCost, AutoFeatures, Dual, Dynamics};
 pub use driving::safe_control;
+pub use driving::tuned;
 pub use driving::{
     feature_name, Agent, AgentPosition, Combine, Control, Driving, FeatureParams, FeatureVec,
     Features, Model, Observation, PlanIndexing, Planner, State, Weights,
 };
+pub use driving::{Axis, GridTable};
 pub use error::{Error, Fault};
 /// The fixed-capacity containers of [`Config::inits`].
 pub use heapless;
@@ -187,10 +188,17 @@ pub use mpc::{Config, CostGradient, Method, Mpc, StepInfo, MAX_INITS};
 pub use nalgebra::{SMatrix, SVector};
 pub use plant::{Cost, Plant, StageEval};
 pub use real::Real;
-pub use terminal::{Axis, GridTable, NoTerminal, TerminalCost};
+pub use terminal_cost::{NoTerminal, TerminalCost};
 pub use vector::{normalized, Vector};
 
 /// The car's feature functions, as before the plant seam (`features::feature_values`).
 pub mod features {
     pub use crate::driving::feature_values;
+}
+
+/// Terminal costs (`terminal::GridTable` and the like, as before the car moved under
+/// `driving`): the generic trait, the empty cost, and the car's grid table.
+pub mod terminal {
+    pub use crate::driving::{Axis, GridTable};
+    pub use crate::terminal_cost::{NoTerminal, TerminalCost};
 }

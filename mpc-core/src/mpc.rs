@@ -14,7 +14,7 @@ use crate::error::{Error, Fault};
 use crate::math::{DefaultMath, Math};
 use crate::plant::{Cost, Plant};
 use crate::real::Real;
-use crate::terminal::{NoTerminal, TerminalCost};
+use crate::terminal_cost::{NoTerminal, TerminalCost};
 use crate::vector::{normalized, Vector};
 
 /// The most initializations a configuration can hold (a warm start comes on top).
@@ -99,7 +99,7 @@ impl Method {
 
 /// How the planner optimizes, for a plant whose control is `U`.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Config<R = f32, U = crate::Control<R>> {
+pub struct Config<R, U> {
     /// Gradient steps per initialization (paper: 100).
     pub iterations: u32,
     /// The step parameter of the method: the learning rate of [`Method::Gradient`] and
@@ -167,13 +167,6 @@ impl<R: Real, U: Vector<R>> Config<R, U> {
             warm_start: self.warm_start,
             method: self.method,
         }
-    }
-}
-
-impl<R: Real> Config<R, crate::Control<R>> {
-    /// The car's configuration in another number type.
-    pub fn cast<S: Real>(&self) -> Config<S, crate::Control<S>> {
-        self.cast_to()
     }
 }
 

@@ -64,7 +64,7 @@ fn step_line(run: &str, t: u32, status: i32, u: Control) -> String {
 
 /// The control (or the fault's safe control) and status of a step, as the C side
 /// reports it.
-fn outcome(r: Result<Control, mpc_core::Fault>) -> (i32, Control) {
+fn outcome(r: Result<Control, mpc_core::Fault<Control>>) -> (i32, Control) {
     match r {
         Ok(u) => (OCD_OK, u),
         Err(f) => (status_of(f.error), f.control),

@@ -54,7 +54,7 @@ use std::path::{Path, PathBuf};
 use trace_format::const_name;
 
 /// The default output paths, relative to the workspace root (the car's results only).
-pub const RUST_OUT: &str = "mpc-core/src/tuned.rs";
+pub const RUST_OUT: &str = "mpc-core/src/driving/tuned.rs";
 /// The default C header path (the car's results only).
 pub const HEADER_OUT: &str = "include/ocd_weights.h";
 

@@ -260,7 +260,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 || crate::reproduce::searches_done() - before,
                 || crate::reproduce::run_all(plan, quick),
             )?;
-            let files = crate::reproduce::write(&report, &out)?;
+            let files = crate::report_plot::write(&report, &out)?;
             print_out(&crate::reproduce::markdown(&report))?;
             for f in files {
                 print_out(&format!("wrote {}\n", f.display()))?;

@@ -6,7 +6,7 @@ use crate::settings::{Error, Settings};
 use host_sim::scenario::Scenario;
 use host_sim::task::{Registry, Task, TaskRun};
 use host_sim::world::{run, wind_sequence, MathChoice, Run};
-use mpc_core::TerminalCost;
+use mpc_core::{State, TerminalCost};
 use rayon::prelude::*;
 use std::fmt;
 use std::sync::Arc;
@@ -25,7 +25,7 @@ pub struct Problem {
     pub math: MathChoice,
     /// A terminal cost for the planner, shared by every rollout: the car's scenarios
     /// only (a rollout of another plant with one is an error).
-    pub terminal: Option<Arc<dyn TerminalCost<f32> + Send + Sync>>,
+    pub terminal: Option<Arc<dyn TerminalCost<f32, State> + Send + Sync>>,
 }
 
 impl fmt::Debug for Problem {
@@ -143,7 +143,7 @@ impl Problem {
         weights: &[f64],
         start: &[f32],
         wind_seed: Option<u64>,
-        terminal: &(dyn TerminalCost<f32> + Send + Sync),
+        terminal: &(dyn TerminalCost<f32, State> + Send + Sync),
     ) -> Result<f64, Error> {
         let scenario = self.task.car().ok_or_else(|| {
             Error::Settings(format!(
@@ -159,7 +159,7 @@ impl Problem {
         let mut r = Run::new(scenario, weights, start);
         r.math = self.math;
         r.wind = wind.as_deref();
-        r.terminal = Some(terminal as &(dyn TerminalCost<f32> + Sync));
+        r.terminal = Some(terminal as &(dyn TerminalCost<f32, State> + Sync));
         diverged_as_worst(run(&r).map(|r| r.true_cost), weights, 0)
     }
 

@@ -1,4 +1,4 @@
-//! The SVG plots of `tuner reproduce`.
+//! The files of `tuner reproduce`: its report in Markdown ([`write`]) and SVG plots.
 //!
 //! Each has its legend in a row above the charts (never over a bar or a point), whole
 //! numbers on counting axes (`n_init` is `1, 2, 5`, not `1.0, 2.0`), and text at even
@@ -8,7 +8,22 @@ use crate::reproduce::Report;
 use crate::stats::{bootstrap_ci, mean_se};
 use host_sim::chart::{self, Swatch};
 use plotters::prelude::*;
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// Writes the report (Markdown and SVG plots) into `dir`; returns the files written.
+pub fn write(r: &Report, dir: &Path) -> Result<Vec<PathBuf>, String> {
+    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
+    let md = dir.join("README.md");
+    std::fs::write(&md, crate::reproduce::markdown(r))
+        .map_err(|e| format!("{}: {e}", md.display()))?;
+    let gen = dir.join("generalization.svg");
+    generalization(r, &gen)?;
+    let red = dir.join("reductions.svg");
+    reductions(r, &red)?;
+    let mut files = vec![md, gen, red];
+    files.extend(crate::time_study::write_plots(&r.time_budget, dir)?);
+    Ok(files)
+}
 
 /// The height of the title and legend row above the charts, pixels.
 const HEADER: u32 = 76;

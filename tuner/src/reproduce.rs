@@ -18,7 +18,6 @@ use crate::value::value_iteration;
 use host_sim::scenario::Scenario;
 use host_sim::world::{sample_start, MathChoice};
 use std::fmt::Write as _;
-use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
 /// The searches the experiments of this process have finished so far: what `tuner
@@ -508,18 +507,4 @@ pub fn markdown(r: &Report) -> String {
         }
     }
     s + &crate::time_study::markdown(&r.time_budget)
-}
-
-/// Writes the report (Markdown and SVG plots) into `dir`; returns the files written.
-pub fn write(r: &Report, dir: &Path) -> Result<Vec<PathBuf>, String> {
-    std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
-    let md = dir.join("README.md");
-    std::fs::write(&md, markdown(r)).map_err(|e| format!("{}: {e}", md.display()))?;
-    let gen = dir.join("generalization.svg");
-    crate::report_plot::generalization(r, &gen)?;
-    let red = dir.join("reductions.svg");
-    crate::report_plot::reductions(r, &red)?;
-    let mut files = vec![md, gen, red];
-    files.extend(crate::time_study::write_plots(&r.time_budget, dir)?);
-    Ok(files)
 }

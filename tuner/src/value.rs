@@ -55,7 +55,7 @@ impl ValueTable {
     }
 }
 
-impl TerminalCost<f32> for ValueTable {
+impl TerminalCost<f32, State> for ValueTable {
     fn value_grad(&self, x: &State, t: u32) -> (f32, State) {
         self.grid().value_grad(x, t)
     }

@@ -4,7 +4,8 @@
 use host_sim::scenario::Scenario;
 use host_sim::world::{run, Run};
 use mpc_core::State;
-use tuner::reproduce::{bootstrap_ci, markdown, mean_se, run_all, write, Plan};
+use tuner::report_plot::write;
+use tuner::reproduce::{bootstrap_ci, markdown, mean_se, run_all, Plan};
 use tuner::value::{value_iteration, NT};
 
 #[test]

@@ -19,7 +19,7 @@ fn tree(name: &str, check_status: i32) -> PathBuf {
     for d in [
         "scripts",
         "results",
-        "mpc-core/src",
+        "mpc-core/src/driving",
         "include",
         "firmware/traces",
         "tmp",
@@ -33,7 +33,7 @@ fn tree(name: &str, check_status: i32) -> PathBuf {
     for r in ["finite-horizon", "local-opt", "replanning"] {
         copy(&format!("results/{r}.json"));
     }
-    copy("mpc-core/src/tuned.rs");
+    copy("mpc-core/src/driving/tuned.rs");
     copy("include/ocd_weights.h");
     copy("firmware/traces/finite-horizon.trace");
     std::fs::write(

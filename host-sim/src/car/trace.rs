@@ -35,7 +35,7 @@ pub struct Trace {
     /// The planner's model.
     pub model: Model<f32>,
     /// The planner's configuration.
-    pub config: Config<f32>,
+    pub config: Config<f32, Control>,
     /// The driving cost's options (collision combination and plan indexing).
     pub driving: (Combine, PlanIndexing),
     /// The weights passed to every step, in feature order (the planner normalizes them).
@@ -52,7 +52,7 @@ pub struct Trace {
 struct Setup {
     outcome: String,
     model: Model<f32>,
-    config: Config<f32>,
+    config: Config<f32, Control>,
     driving: (Combine, PlanIndexing),
     weights: Vec<f32>,
     plans: Vec<Vec<[f32; 2]>>,

@@ -212,7 +212,7 @@ pub struct Run<'a> {
     /// Keep every step (for JSON and plots); off for fitness evaluations.
     pub record: bool,
     /// A terminal cost for the planner (only with `f32` math).
-    pub terminal: Option<&'a (dyn TerminalCost<f32> + Sync)>,
+    pub terminal: Option<&'a (dyn TerminalCost<f32, State> + Sync)>,
 }
 
 impl std::fmt::Debug for Run<'_> {
@@ -381,7 +381,7 @@ pub struct PlannerCall<'a> {
     /// The planner's model.
     pub model: Model<f32>,
     /// The planner's configuration.
-    pub config: &'a Config<f32>,
+    pub config: &'a Config<f32, Control>,
     /// The driving cost's options (collision combination and plan indexing).
     pub driving: (Combine, PlanIndexing),
     /// The weights passed to the step, in feature order (before its normalization).
@@ -776,7 +776,7 @@ fn step_planner<const K: usize, const L: usize, const N: usize, M: Math>(
     planner: &mut Planner<K, L, N, M>,
     obs: &Observation<'_, N, M::R>,
     weights: &Weights<L, M::R>,
-    terminal: Option<&(dyn TerminalCost<f32> + Sync)>,
+    terminal: Option<&(dyn TerminalCost<f32, State> + Sync)>,
 ) -> Result<Control<M::R>, mpc_core::Fault<Control<M::R>>> {
     match terminal {
         Some(t) => {
@@ -790,9 +790,9 @@ fn step_planner<const K: usize, const L: usize, const N: usize, M: Math>(
 
 /// Lets an `f32` terminal cost serve a planner of any number type (used only where
 /// that type is `f32`; for others it converts through `f64`).
-struct TerminalAdapter<'a>(&'a (dyn TerminalCost<f32> + Sync));
+struct TerminalAdapter<'a>(&'a (dyn TerminalCost<f32, State> + Sync));
 
-impl<R: Real> TerminalCost<R> for TerminalAdapter<'_> {
+impl<R: Real> TerminalCost<R, State<R>> for TerminalAdapter<'_> {
     fn value_grad(&self, x: &State<R>, t: u32) -> (R, State<R>) {
         let (v, g) = self.0.value_grad(&x.cast::<f32>(), t);
         (R::lit(f64::from(v)), g.cast::<R>())

@@ -11,16 +11,19 @@
 //! features, `lambda` the adjoint.
 
 pub mod auto;
+mod config;
 pub(crate) mod features;
 pub(crate) mod model;
 mod safe;
+mod terminal;
+pub mod tuned;
 
 use crate::error::{Error, Fault};
 use crate::math::{DefaultMath, Math};
-use crate::mpc::{Config, CostGradient, Mpc};
+use crate::mpc::{CostGradient, Mpc};
 use crate::plant::{Cost, Plant, StageEval};
 use crate::real::Real;
-use crate::terminal::TerminalCost;
+use crate::terminal_cost::TerminalCost;
 use features::features;
 pub use features::{
     feature_name, feature_values, AgentPosition, Combine, FeatureParams, FeatureVec, Features,
@@ -29,6 +32,7 @@ pub use features::{
 use model::advance;
 pub use model::{Control, Model, State, Tape};
 pub use safe::safe_control;
+pub use terminal::{Axis, GridTable};
 
 /// Which entries of another car's known control plan the planner uses at time `t`.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
@@ -74,30 +78,6 @@ pub struct Observation<'a, const N: usize, R = f32> {
     pub robot: State<R>,
     /// The other cars (or hypotheses).
     pub others: [Agent<'a, R>; N],
-}
-
-impl Config<f32> {
-    /// The paper's planner: three initializations (straight `[0, 0]`, right `[0, -0.65]`,
-    /// left `[0, 0.65]`), 100 steps at learning rate 0.1, no warm start.
-    pub const fn paper() -> Self {
-        Self {
-            iterations: 100,
-            learning_rate: 0.1,
-            inits: heapless::Vec::from_array([
-                Control::new(0.0, 0.0),
-                Control::new(0.0, -0.65),
-                Control::new(0.0, 0.65),
-            ]),
-            warm_start: false,
-            method: crate::mpc::Method::Gradient,
-        }
-    }
-}
-
-impl Default for Config<f32> {
-    fn default() -> Self {
-        Self::paper()
-    }
 }
 
 /// The car's stage cost: the features of docs/model.md ("Features") at each predicted
@@ -298,7 +278,7 @@ impl<const K: usize, const L: usize, const N: usize, M: Math> Planner<K, L, N, M
 
     /// [`Planner::step`] with a terminal cost added at the last predicted state, evaluated
     /// at time `obs.t + K`.
-    pub fn step_with_terminal<T: TerminalCost<M::R> + ?Sized>(
+    pub fn step_with_terminal<T: TerminalCost<M::R, State<M::R>> + ?Sized>(
         &mut self,
         obs: &Observation<'_, N, M::R>,
         weights: &Weights<L, M::R>,
@@ -309,7 +289,7 @@ impl<const K: usize, const L: usize, const N: usize, M: Math> Planner<K, L, N, M
 
     /// The predicted cost of `plan` from `obs` and its exact gradient (see
     /// [`Mpc::cost_and_gradient`]).
-    pub fn observed_cost_and_gradient<T: TerminalCost<M::R> + ?Sized>(
+    pub fn observed_cost_and_gradient<T: TerminalCost<M::R, State<M::R>> + ?Sized>(
         &mut self,
         obs: &Observation<'_, N, M::R>,
         weights: &Weights<L, M::R>,

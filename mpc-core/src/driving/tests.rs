@@ -3,7 +3,8 @@
 
 use super::*;
 use crate::math::{Libm, Libm64};
-use crate::terminal::NoTerminal;
+use crate::mpc::Config;
+use crate::terminal_cost::NoTerminal;
 use core::f64::consts::FRAC_PI_2;
 
 /// A small deterministic generator (xorshift64*), enough to spread test points.
@@ -44,7 +45,7 @@ fn scenario3_weights() -> Weights<2, f64> {
 }
 
 /// Central differences of the f64 cost along each control component.
-fn central_differences<const L: usize, const N: usize, T: TerminalCost<f64>>(
+fn central_differences<const L: usize, const N: usize, T: TerminalCost<f64, State<f64>>>(
     planner: &mut Planner<5, L, N, Libm64>,
     obs: &Observation<'_, N, f64>,
     w: &Weights<L, f64>,
@@ -352,7 +353,7 @@ fn each_bad_input_gets_its_error_and_the_safe_control() {
     assert!(safe.is_finite() && safe.acc >= -8.0 && safe.acc <= 4.0);
     let model = Model::paper(1.0);
     let mut p = Planner::<5, 3, 1, Libm>::new(model, Driving::paper(), Config::paper());
-    let check = |r: Result<Control, Fault>, e: Error| {
+    let check = |r: Result<Control, Fault<Control>>, e: Error| {
         assert_eq!(
             r,
             Err(Fault {

@@ -1,32 +1,11 @@
-//! Optional terminal cost: a value added at the last predicted state.
-//!
-//! [`GridTable`] is the paper's kind of terminal cost: a time-indexed value table over a
+//! The paper's kind of terminal cost for the car: a time-indexed value table over a
 //! regular grid in lateral position, forward position and speed, interpolated
 //! multilinearly. Its values come from outside (the tuner computes them by value
 //! iteration); the table is a plain array, so it can live in flash as a `static`.
 
-use crate::driving::State;
+use super::State;
 use crate::real::Real;
-use crate::vector::Vector;
-
-/// A cost on the final predicted state `X` (the car's [`State`] unless said), with its
-/// gradient.
-pub trait TerminalCost<R: Real, X = State<R>> {
-    /// The value at state `x` reached at absolute time step `t`, and its gradient with
-    /// respect to the state.
-    fn value_grad(&self, x: &X, t: u32) -> (R, X);
-}
-
-/// No terminal cost (the paper's default).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
-pub struct NoTerminal;
-
-impl<R: Real, X: Vector<R>> TerminalCost<R, X> for NoTerminal {
-    #[inline(always)]
-    fn value_grad(&self, _x: &X, _t: u32) -> (R, X) {
-        (R::ZERO, X::ZERO)
-    }
-}
+use crate::terminal_cost::TerminalCost;
 
 /// An evenly spaced grid axis from `min` to `max` (both grid points).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -125,8 +104,8 @@ fn locate<R: Real>(axis: &Axis<R>, n: usize, x: R) -> (usize, R, R) {
     (i, u - lo, R::ONE / step)
 }
 
-impl<const NX: usize, const NY: usize, const NV: usize, const NT: usize, R: Real> TerminalCost<R>
-    for GridTable<'_, NX, NY, NV, NT, R>
+impl<const NX: usize, const NY: usize, const NV: usize, const NT: usize, R: Real>
+    TerminalCost<R, State<R>> for GridTable<'_, NX, NY, NV, NT, R>
 {
     fn value_grad(&self, x: &State<R>, t: u32) -> (R, State<R>) {
         let slice = t.saturating_sub(self.t0) as usize;
