@@ -1,11 +1,19 @@
-"""The import circles of one crate's module graph: reads the DOT text of
-`cargo modules dependencies` (modules only, "uses" edges) on standard input and prints
-each strongly connected set of two or more modules with its edges. Exit status 1 if
-there is one that the file named by the second argument does not list as known (or if
-there is no graph at all). Run by scripts/module-cycles."""
+"""The import circles of one crate's module graph, with each strongly connected set of
+two or more modules printed with its edges. Exit status 1 if there is one that the
+file named by the second argument does not list as known (or if there is no graph at
+all). Run by scripts/module-cycles.
 
+    module_cycles.py <crate name> [known file] --source <crate dir>
+
+reads the graph between the crate's files from its source (scripts/file_imports.py);
+without `--source` it reads the DOT text of `cargo modules dependencies` (modules
+only, "uses" edges) on standard input."""
+
+import os
 import re
 import sys
+
+import file_imports
 
 
 def circles(edges):
@@ -54,14 +62,29 @@ def known_circles(path):
 
 
 def main():
-    crate = sys.argv[1]
-    known = known_circles(sys.argv[2]) if len(sys.argv) > 2 else set()
+    args = sys.argv[1:]
+    source = None
+    if "--source" in args:
+        k = args.index("--source")
+        source = args[k + 1]
+        del args[k : k + 2]
+    crate = args[0]
+    known = known_circles(args[1]) if len(args) > 1 else set()
     edges = {}
-    for line in sys.stdin:
-        m = re.match(r'\s*"([^"]+)" -> "([^"]+)" \[label="uses"', line)
-        if m:
-            edges.setdefault(m.group(1), set()).add(m.group(2))
-            edges.setdefault(m.group(2), set())
+    if source is not None:
+        lib = crate.replace("-", "_")
+        for a, bs in file_imports.edges(os.path.join(source, "src")).items():
+            edges.setdefault(file_imports.name(lib, a), set()).update(
+                file_imports.name(lib, b) for b in bs
+            )
+            for b in bs:
+                edges.setdefault(file_imports.name(lib, b), set())
+    else:
+        for line in sys.stdin:
+            m = re.match(r'\s*"([^"]+)" -> "([^"]+)" \[label="uses"', line)
+            if m:
+                edges.setdefault(m.group(1), set()).add(m.group(2))
+                edges.setdefault(m.group(2), set())
     if not edges:
         print(f"{crate}: no module graph (is cargo-modules installed?)")
         return 1
