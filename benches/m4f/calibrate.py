@@ -2,15 +2,20 @@
 """The Cortex-M4F cost model of a control step, from the `model` lines of the
 step-cost program's output (benches/m4f, run under QEMU with -icount shift=0):
 
-    instructions per step = c0 + per_start * starts
-                          + per_iteration[method] * starts * iterations
+    instructions per step = c0 + starts * (per_start + iterations * per_iteration[method])
 
-per plant (mixed math), where `starts` is the number of initializations (plus the warm
-start) and `per_iteration` the cost of one gradient iteration of the method: a forward
-and a reverse pass for `gradient` and `projected`, a trial's forward pass with its
-cost and (at most) a reverse pass for `armijo` (the worst case of
-`mpc_core::Config::worst_case_passes`). Fitted by least squares to every `model` line
-of the plant; each line's count must lie within 5 % of the model.
+per plant and shape (mixed math; `cartpole-k20` is the cart-pole at horizon 20,
+`car-l3-n1-k5` the car with 3 lanes, a planner for 1 other car and horizon 5). `starts`
+is the number of initializations (plus the warm start), and an iteration is a forward
+and a reverse pass for `gradient` and `projected`, a trial's forward pass with its cost
+and (at most) a reverse pass for `armijo` (the worst case of
+`mpc_core::Config::worst_case_passes`). Fitted by least squares of the relative errors
+to every `model` line of the plant; each line's count must lie within 5 % of the model.
+The car's work depends on the data (its collision bump and road edge call `exp` only
+where they are non-zero; its straight first initialization stays on the road and costs
+less than those that steer off it), so its lines are means over scenario 1's recorded
+steps. A method with no line has no price in the model, and the tuner refuses to price
+it.
 
     calibrate.py <log> <cost-model.json>            # fit and write the model
     calibrate.py --check <log> <cost-model.json>    # refit, compare with the file
@@ -33,10 +38,14 @@ def lines(log, kind="model"):
     return out
 
 
-def features(method, iters, inits):
-    grad = inits * iters if method != "armijo" else 0
-    arm = inits * iters if method == "armijo" else 0
-    return (1.0, float(inits), float(grad), float(arm))
+def features(method, iters, inits, methods):
+    """The model's terms of one line: 1, starts, then per method of `methods` its
+    iterations over all starts."""
+    out = [1.0, float(inits)]
+    for m in methods:
+        mine = (method == "armijo") == (m == "armijo")
+        out.append(float(iters * inits) if mine else 0.0)
+    return tuple(out)
 
 
 def solve(a, b):
@@ -54,24 +63,32 @@ def solve(a, b):
 
 
 def fit(rows):
-    xs = [features(method, iters, inits) for (method, iters, inits, _, _, _) in rows]
+    """Least squares of the relative errors over `rows`; a method without a line gets
+    no per-iteration price (`projected` shares `gradient`'s: the same passes)."""
+    methods = []
+    if any(method != "armijo" for (method, *_) in rows):
+        methods.append("gradient")
+    if any(method == "armijo" for (method, *_) in rows):
+        methods.append("armijo")
+    xs = [features(method, iters, inits, methods) for (method, iters, inits, _, _, _) in rows]
     ys = [float(n) for (*_, n) in rows]
     k = len(xs[0])
-    ata = [[sum(x[i] * x[j] for x in xs) for j in range(k)] for i in range(k)]
-    aty = [sum(x[i] * y for x, y in zip(xs, ys)) for i in range(k)]
-    c0, start, grad, arm = solve(ata, aty)
-    return {
-        "c0": round(c0),
-        "per_start": round(start),
-        "per_iteration": {"gradient": round(grad), "projected": round(grad), "armijo": round(arm)},
-    }
+    # Relative errors are what the check judges: each line weighs 1 / count².
+    ws = [1.0 / (y * y) for y in ys]
+    ata = [[sum(w * x[i] * x[j] for x, w in zip(xs, ws)) for j in range(k)] for i in range(k)]
+    aty = [sum(w * x[i] * y for x, y, w in zip(xs, ys, ws)) for i in range(k)]
+    c = solve(ata, aty)
+    per = {m: round(c[2 + k]) for k, m in enumerate(methods)}
+    if "gradient" in per:
+        per["projected"] = per["gradient"]
+    return {"c0": round(c[0]), "per_start": round(c[1]), "per_iteration": per}
 
 
 def predict(model, method, iters, inits):
     return model["c0"] + inits * (model["per_start"] + iters * model["per_iteration"][method])
 
 
-def report(plants, models, gate=True):
+def report(plants, models):
     ok = True
     for plant, rows in sorted(plants.items()):
         m = models.get(plant)
@@ -80,14 +97,16 @@ def report(plants, models, gate=True):
             ok = False
             continue
         per = m["per_iteration"]
-        print(
-            f"{plant}: {m['c0']} + starts * ({m['per_start']} + iterations * "
-            f"{per['gradient']} (gradient, projected) or {per['armijo']} (armijo))"
-        )
+        prices = ", ".join(f"{per[k]} ({k})" for k in sorted(per))
+        print(f"{plant}: {m['c0']} + starts * ({m['per_start']} + iterations * price), price {prices}")
         for method, iters, inits, f, r, n in rows:
+            if method not in per:
+                print(f"  {method}: not in the model")
+                ok = False
+                continue
             p = predict(m, method, iters, inits)
             err = (n - p) / p
-            flag = "" if abs(err) <= TOLERANCE or not gate else "  OUT OF 5 %"
+            flag = "" if abs(err) <= TOLERANCE else "  OUT OF 5 %"
             ok = ok and not flag
             print(f"  {method:9} {iters:3} iterations {inits} inits: measured {n:8}, model {p:8} ({100 * err:+.2f} %){flag}")
     return ok
@@ -108,6 +127,7 @@ def main(argv):
         doc = {
             "about": "Cortex-M4F instructions per control step (mixed math) = c0 + starts * (per_start + "
             "iterations * per_iteration[method]), starts = initializations (+1 with the warm start); "
+            "one model per plant and shape (<plant>-k<horizon>; the car: car-l<lanes>-n<agents>-k<horizon>); "
             "fitted to QEMU counts by benches/m4f/calibrate.py",
             "plants": models,
         }
@@ -115,12 +135,6 @@ def main(argv):
             json.dump(doc, f, indent=2, sort_keys=True)
             f.write("\n")
     ok = report(plants, models)
-    # Plants whose work depends on the data (`measure` lines): fitted the same way and
-    # reported, for the record, not checked.
-    measured = lines(log, "measure")
-    if measured:
-        print("fitted the same way, not checked (the work depends on the data):")
-        report(measured, {p: fit(rows) for p, rows in measured.items()}, gate=False)
     if not ok:
         sys.exit("the cost model is more than 5 % off a measured count")
 

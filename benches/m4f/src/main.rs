@@ -20,6 +20,11 @@
 //! - `cartpole_auto`: the same step with the cart-pole example's automatic derivatives;
 //! - `cartpole_auto_armijo`: that planner with `Method::Armijo`, step 1 N.
 //!
+//! and the cost model's calibration lines (`model <plant and shape> <method>
+//! <iterations> <inits> <forward passes> <reverse passes> <instructions per step>`),
+//! which `calibrate.py` fits and checks: the cart-pole's from one state, the car's as
+//! means over scenario 1's recorded steps (`firmware/traces/finite-horizon-mixed.trace`).
+//!
 //! `bash benches/m4f/run.sh` builds and runs it. Each figure is the mean over
 //! [`STEPS`] steps from the same input (the work per step does not depend on the data
 //! but for the car's `exp` calls, which are the same here each time).
@@ -50,6 +55,12 @@ use mpc_core::{
 const STEPS: u64 = 3;
 
 type CarHand = Planner<5, 3, 1, Mixed>;
+type CarHand10 = Planner<10, 3, 1, Mixed>;
+
+/// Scenario 1's recorded steps (`CAR_TRACE`, `CAR_TRACE_WEIGHTS`), made by build.rs.
+mod car_trace {
+    include!(concat!(env!("OUT_DIR"), "/car_trace.rs"));
+}
 type CarAuto = AutoPlanner<5, 3, 1, 7, Mixed>;
 type PoleAuto = Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 20, Mixed>;
 type PoleHand = Mpc<HandCartPole<f32>, HandSwingUp, 20, Mixed>;
@@ -91,6 +102,7 @@ fn measure(clock: &Clock, mut f: impl FnMut() -> f32) -> (u64, f32) {
 fn main() -> ! {
     static mut CAR_HAND: Option<CarHand> = None;
     static mut CAR_AUTO: Option<CarAuto> = None;
+    static mut CAR_HAND10: Option<CarHand10> = None;
     static mut POLE_AUTO: Option<PoleAuto> = None;
     static mut POLE_HAND: Option<PoleHand> = None;
 
@@ -179,10 +191,8 @@ fn main() -> ! {
     // The cost model's calibration: the same planners with other settings, each line
     // `model <plant> <method> <iterations> <inits> <forward passes> <reverse passes>
     // <instructions per step>` (the passes are the configuration's worst case, what
-    // `Config::worst_case_passes` gives). The car's lines are `measure`: its work
-    // depends on the data (the collision bump and the road edge call `exp` only where
-    // they are non-zero, so the initializations that steer off the road cost more), and
-    // a model in passes alone does not describe it.
+    // `Config::worst_case_passes` gives). The car's lines follow, measured on the
+    // states the firmware replays.
     // From off the hanging equilibrium, where no initialization's gradient is zero (at
     // the equilibrium Armijo stops the zero force's search at once: less than its
     // worst case).
@@ -195,7 +205,7 @@ fn main() -> ! {
             auto.plan(&x1, &(), 0, &w).unwrap_or_else(|f| f.control)[0]
         });
         hprintln!(
-            "model cartpole {} {} {} {} {} {}",
+            "model cartpole-k20 {} {} {} {} {} {}",
             method.name(),
             iterations,
             inits,
@@ -204,46 +214,14 @@ fn main() -> ! {
             n
         );
     }
-    let mut auto = CAR_AUTO.as_mut();
-    for (method, iterations, inits) in CALIBRATION {
-        let mut config = Config::paper();
-        config.method = method;
-        config.learning_rate = if method == Method::Armijo { 0.5 } else { 0.1 };
-        config.iterations = iterations;
-        config.inits.truncate(inits);
-        let (f, r) = config.worst_case_passes();
-        car.set_config(config.clone());
-        let (n, _) = measure(&clock, || {
-            car.step(&obs, &weights).unwrap_or_else(|f| f.control).acc
-        });
-        hprintln!(
-            "measure car {} {} {} {} {} {}",
-            method.name(),
-            iterations,
-            inits,
-            f,
-            r,
-            n
-        );
-        if let Some(auto) = auto.as_deref_mut() {
-            auto.set_config(config.cast_to());
-            let x0 = SVector::from(robot.to_array());
-            let w = SVector::<f32, 7>::from_iterator(weights.iter());
-            let others = [Agent::constant_velocity(other)];
-            let (n, _) = measure(&clock, || {
-                auto.plan(&x0, &others, 0, &w).unwrap_or_else(|f| f.control)[0]
-            });
-            hprintln!(
-                "measure car_auto {} {} {} {} {} {}",
-                method.name(),
-                iterations,
-                inits,
-                f,
-                r,
-                n
-            );
-        }
-    }
+    // The car's calibration, over scenario 1's recorded steps (its work depends on
+    // the data: the collision bump and the road edge call `exp` only where they are
+    // non-zero), at both horizons the car's builds have. Each line's count is the mean
+    // over the trace's steps.
+    let k5 = CAR_HAND.as_mut().expect("built above");
+    car_calibration(&clock, "car-l3-n1-k5", k5, model);
+    let k10 = CAR_HAND10.insert(Planner::new(model, Driving::paper(), Config::paper()));
+    car_calibration(&clock, "car-l3-n1-k10", k10, model);
 
     debug::exit(debug::EXIT_SUCCESS);
     loop {
@@ -263,6 +241,63 @@ const CALIBRATION: [(Method, u32, usize); 8] = [
     (Method::Armijo, 30, 3),
     (Method::Armijo, 60, 2),
 ];
+
+/// The car's calibration settings (the paper's gradient steps; car traces record no
+/// other method): `(iterations, initializations, learning rate)`.
+const CAR_CALIBRATION: [(u32, usize, f32); 7] = [
+    (10, 1, 0.1),
+    (40, 1, 0.1),
+    (10, 3, 0.1),
+    (40, 3, 0.1),
+    (100, 3, 0.1),
+    (60, 2, 0.2),
+    (25, 2, 0.3),
+];
+
+/// Prints a `model <shape> gradient ...` line per [`CAR_CALIBRATION`] setting: the mean
+/// instructions per step of `planner` over scenario 1's recorded steps, with the
+/// trace's weights.
+fn car_calibration<const K: usize>(
+    clock: &Clock,
+    shape: &str,
+    planner: &mut Planner<K, 3, 1, Mixed>,
+    model: Model,
+) {
+    let w = car_trace::CAR_TRACE_WEIGHTS;
+    let weights = Weights::new(w[0], [w[1], w[2], w[3]], w[4], w[5], w[6]);
+    for (iterations, inits, learning_rate) in CAR_CALIBRATION {
+        let mut config = Config::paper();
+        config.iterations = iterations;
+        config.inits.truncate(inits);
+        config.learning_rate = learning_rate;
+        let (f, r) = config.worst_case_passes();
+        *planner = Planner::new(model, Driving::paper(), config);
+        let mut total = 0;
+        for (t, robot, other) in car_trace::CAR_TRACE {
+            let obs = Observation {
+                t,
+                robot: State::new(robot[0], robot[1], robot[2], robot[3]),
+                others: [Agent::constant_velocity(State::new(
+                    other[0], other[1], other[2], other[3],
+                ))],
+            };
+            let start = clock.ticks();
+            let u = planner.step(black_box(&obs), &weights);
+            total += clock.ticks().saturating_sub(start);
+            black_box(u.map(|u| u.acc).unwrap_or_else(|f| f.control.acc));
+        }
+        let n = instructions::instructions(total) / car_trace::CAR_TRACE.len() as u64;
+        hprintln!(
+            "model {} gradient {} {} {} {} {}",
+            shape,
+            iterations,
+            inits,
+            f,
+            r,
+            n
+        );
+    }
+}
 
 /// The step parameter each method is run with.
 fn step_of(method: Method) -> f32 {
