@@ -62,6 +62,11 @@ struct Cli {
 enum Command {
     /// Search surrogate weights for a scenario and write the result file.
     Search(SearchArgs),
+    /// Search planner settings with the weights under an M4F budget: every point of a
+    /// grid of planner settings priced by the cost model, the affordable ones tuned,
+    /// and the frontier of held-out true cost against instructions per step written
+    /// (frontier.md, frontier.json, frontier.svg and a result file per point).
+    Frontier(FrontierArgs),
     /// Regenerate the paper's results (tables and plots) into a folder (the car).
     Reproduce {
         /// The folder to write: new, empty, or an earlier reproduce output (it holds
@@ -113,7 +118,7 @@ enum Command {
         /// Tuner result files, one per scenario (all of the car, or none).
         #[arg(required = true)]
         results: Vec<PathBuf>,
-        /// The Rust module to write [default for the car's results: mpc-core/src/tuned.rs
+        /// The Rust module to write [default for the car's results: mpc-core/src/driving/tuned.rs
         /// of the checkout the current folder is in; required outside one and for other
         /// plants'].
         #[arg(long)]
@@ -207,6 +212,166 @@ struct SearchArgs {
     /// No progress bar (the summary is still printed).
     #[arg(short, long)]
     quiet: bool,
+    /// Refuse the search, before it starts, if the scenario's planner costs more than
+    /// this many Cortex-M4F instructions per control step by the cost model (the
+    /// committed benches/m4f/cost-model.json; mixed math only).
+    #[arg(long)]
+    max_instructions: Option<u64>,
+}
+
+#[derive(Parser, Debug)]
+struct FrontierArgs {
+    /// A built-in scenario of any plant the program knows, or a TOML file: the grid
+    /// varies its `[planner]`.
+    #[arg(long)]
+    scenario: String,
+    /// Horizons to try, comma-separated (among the sizes the plant's build has)
+    /// [default: the scenario's].
+    #[arg(long, value_delimiter = ',')]
+    horizons: Vec<usize>,
+    /// Iterations per initialization to try [default: the scenario's].
+    #[arg(long, value_delimiter = ',')]
+    iterations: Vec<u32>,
+    /// Numbers of planner initializations to try, the first ones of the scenario's
+    /// list [default: all of them].
+    #[arg(long, value_delimiter = ',')]
+    planner_inits: Vec<usize>,
+    /// Step parameters to try (the learning rate; for armijo the largest first control
+    /// change) [default: the scenario's].
+    #[arg(long, value_delimiter = ',')]
+    learning_rates: Vec<f64>,
+    /// Planner methods to try: gradient, projected, armijo [default: the scenario's].
+    #[arg(long, value_delimiter = ',')]
+    planner_methods: Vec<String>,
+    /// The budget: points the cost model prices above this many M4F instructions per
+    /// control step are listed and not searched.
+    #[arg(long)]
+    max_instructions: Option<u64>,
+    /// A cost-model file (the format of benches/m4f/cost-model.json) [default: the
+    /// committed one, compiled in].
+    #[arg(long)]
+    cost_model: Option<PathBuf>,
+    /// The weight search of each point.
+    #[arg(long, value_enum, default_value_t = Method::Cmaes)]
+    method: Method,
+    /// Evaluations per point.
+    #[arg(long, default_value_t = 85)]
+    budget: usize,
+    /// How each point's evaluations are spent (see `tuner search --strategy`).
+    #[arg(long, value_enum, default_value_t = Strategy::Single)]
+    strategy: Strategy,
+    /// Training starts per fitness evaluation [default: the scenario file's, else 1].
+    #[arg(long)]
+    inits: Option<usize>,
+    /// Seed of the starts and the candidates (the same for every point).
+    #[arg(long, default_value_t = 1)]
+    seed: u64,
+    /// CMA-ES's initial step size [default: the scenario file's, else 0.05].
+    #[arg(long)]
+    sigma0: Option<f64>,
+    /// The math every point is tuned in and priced for (the cost model's: mixed).
+    #[arg(long, value_enum, default_value_t = MathChoice::Mixed)]
+    math: MathChoice,
+    /// Held-out starts of each point's check (the frontier's cost axis).
+    #[arg(long, default_value_t = 24)]
+    validate: usize,
+    /// The folder to write: new, empty, or an earlier frontier output (it holds
+    /// .tuner-frontier; its finished points are read back, an interrupted one resumes).
+    #[arg(short, long)]
+    out: PathBuf,
+    /// No progress lines on standard error.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+/// `tuner frontier`.
+fn frontier(registry: &Registry, args: FrontierArgs) -> Result<(), CliError> {
+    if args.validate == 0 {
+        return Err(CliError::Usage(
+            "--validate 0: the frontier is judged on held-out starts".into(),
+        ));
+    }
+    if let Some(r) = args
+        .learning_rates
+        .iter()
+        .find(|r| !(r.is_finite() && **r > 0.0))
+    {
+        return Err(CliError::Usage(format!(
+            "--learning-rates {r}: a step parameter is a finite number above 0"
+        )));
+    }
+    if let Some(m) = args
+        .planner_methods
+        .iter()
+        .find(|m| mpc_core::Method::from_name(m).is_none())
+    {
+        return Err(CliError::Usage(format!(
+            "--planner-methods {m:?}: expected gradient, projected or armijo"
+        )));
+    }
+    if args.math != crate::cost_model::MODEL_MATH {
+        return Err(CliError::Usage(format!(
+            "--math {}: the cost model prices {} math only (the firmware's budget builds)",
+            args.math.name(),
+            crate::cost_model::MODEL_MATH.name()
+        )));
+    }
+    let model = match &args.cost_model {
+        None => crate::cost_model::CostModel::builtin(),
+        Some(p) => {
+            let text = std::fs::read_to_string(p)
+                .map_err(|e| CliError::Usage(format!("--cost-model {}: {e}", p.display())))?;
+            crate::cost_model::CostModel::parse(&text)
+                .map_err(|e| CliError::Usage(format!("--cost-model {}: {e}", p.display())))?
+        }
+    };
+    let task = registry
+        .load(&args.scenario)
+        .map_err(|e| CliError::Usage(format!("scenario: {e}")))?;
+    let defaults = Settings::for_task(&args.scenario, task.as_ref());
+    let search = Settings {
+        method: args.method,
+        budget: args.budget,
+        strategy: args.strategy,
+        inits: args.inits.unwrap_or(defaults.inits),
+        seed: args.seed,
+        math: args.math,
+        sigma0: args.sigma0.unwrap_or(defaults.sigma0),
+        ..defaults
+    };
+    search
+        .validate()
+        .map_err(|e| CliError::Usage(e.to_string()))?;
+    let plan = crate::frontier::Plan {
+        scenario: args.scenario.clone(),
+        grid: crate::frontier::Grid {
+            horizons: args.horizons,
+            iterations: args.iterations,
+            starts: args.planner_inits,
+            learning_rates: args.learning_rates,
+            methods: args.planner_methods,
+        },
+        max_instructions: args.max_instructions,
+        search,
+        validate: args.validate,
+        model,
+    };
+    crate::outputs::prepare_dir(&args.out, "tuner frontier", crate::frontier::MARKER)?;
+    // One frontier per folder at a time (each point's search also locks its result).
+    let lock = OutputLock::acquire(&args.out.join("frontier")).map_err(|e| e.to_string())?;
+    let quiet = args.quiet;
+    let report = crate::frontier::run(registry, &plan, &args.out, &mut |done, total, name| {
+        if !quiet && done < total {
+            host_sim::stderrln!("[{}/{}] {}", done + 1, total, name);
+        }
+    })?;
+    let files = crate::frontier::write(&report, &args.out)?;
+    drop(lock);
+    print_out(&crate::frontier::markdown(&report))?;
+    for f in files {
+        print_out(&format!("wrote {}\n", f.display()))?;
+    }
+    Ok(())
 }
 
 /// The `tuner` command line over the plants of `registry`, on the process's arguments
@@ -239,6 +404,7 @@ where
 fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::Search(args) => search(registry, args),
+        Command::Frontier(args) => frontier(registry, args),
         Command::Reproduce { out, quick, quiet } => {
             let plan = if quick {
                 crate::reproduce::Plan::quick()
@@ -460,6 +626,23 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         }
     }
     let (settings, problem) = settings(registry, &args)?;
+    if let Some(max) = args.max_instructions {
+        let work = crate::cost_model::work(problem.task.as_ref()).map_err(CliError::Usage)?;
+        let n = crate::cost_model::CostModel::builtin()
+            .price(&work, settings.math)
+            .map_err(|e| CliError::Usage(format!("--max-instructions: {e}")))?;
+        if n > max {
+            return Err(CliError::Usage(format!(
+                "--max-instructions {max}: the planner of {} ({} starts x {} {} iterations, \
+                 {}) costs {n} M4F instructions per step by the cost model",
+                problem.task.name(),
+                work.starts,
+                work.iterations,
+                work.method,
+                work.shape
+            )));
+        }
+    }
     if args.validate > 0 {
         // Before the search: a check that cannot be held out refuses now, not after it.
         crate::search::check_held_out(&problem, args.validate)
