@@ -134,14 +134,17 @@ fi
 
 failures=0
 stale=0
+car_checks=0
 for scenario in "${scenarios[@]}"; do
-    for math in "${maths[@]}"; do
+    # shellcheck disable=SC2046 # the math choices are words
+    for math in $(maths_for "$scenario"); do
+        car_checks=$((car_checks + 1))
         name="$(trace_name "$scenario" "$math")"
         base="$work/${name%.trace}"
         # Relative to the repository root, so the trace's header line (which names the
         # command) is the same in every checkout.
         weights="${weights_override:-results/$scenario.json}"
-        (cd "$root" && "$HOST_SIM" trace --scenario "$scenario" --weights "$weights" --math "$math" \
+        (cd "$root" && "$HOST_SIM" trace --scenario "$(scenario_arg "$scenario")" --weights "$weights" --math "$math" \
             --out "$base.trace" >/dev/null)
         check_trace "$base" "$name" "$(features_for "$math")" 300 trace_controls log_controls \
             "$scenario $math"
@@ -165,5 +168,5 @@ if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then
     echo "host/target equality: $failures failed, $stale stale traces"
     exit 1
 fi
-echo "host/target equality: every control of ${#scenarios[@]} scenarios x ${#maths[@]} math choices bit-identical"
+echo "host/target equality: every control of $car_checks car traces (${#scenarios[@]} scenarios) bit-identical"
 echo "host/target equality: every control of ${#plant_names[@]} cart-pole traces x ${#maths[@]} math choices bit-identical"

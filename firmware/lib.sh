@@ -7,8 +7,23 @@
 work="$fw/target/check"
 elf_dir="$fw/target/thumbv7em-none-eabihf/release"
 
-scenarios=(finite-horizon local-opt replanning)
+scenarios=(finite-horizon local-opt replanning finite-horizon-budget)
 maths=(libm mixed fast)
+
+# The math choices a car scenario is checked in: every one, but the budget planner's
+# only in the math its budget is priced in (tuner frontier, benches/m4f/cost-model.json).
+maths_for() {
+    case "$1" in
+        *-budget) echo mixed ;;
+        *) echo "${maths[@]}" ;;
+    esac
+}
+
+# The --scenario of a car scenario: a built-in by name, or the scenario file shipped
+# beside its result (results/<scenario>.toml: the budget planner's).
+scenario_arg() {
+    if [ -f "$fw/../results/$1.toml" ]; then echo "results/$1.toml"; else echo "$1"; fi
+}
 
 # The cart-pole's traces: 20-step copies of its swing-up scenario and of the swing-up
 # with the budget planner (check.sh says which weights each is recorded with).

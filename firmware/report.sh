@@ -142,15 +142,49 @@ measure() {
 }
 
 rows=()
+model_rows=()
+model_misses=0
 defmt_failures=0
 declare -A median_of
+# The cost model's price of a trace's planner (benches/m4f/cost-model.json, what the
+# tuner budgets with) beside the measured median: a row of the cost-model table. The
+# rows of `$3` = judged (the shapes and states the model is calibrated on) count a miss
+# beyond 5 %.
+model_row() {
+    local base="$1" label="$2" judged="$3" price diff verdict
+    price="$(python3 "$fw/model_price.py" "$base.trace")"
+    [ "$price" = "-" ] && return
+    diff="$(python3 -c "print(f'{100 * ($median - $price) / $price:+.1f} %')")"
+    if [ "$judged" = judged ]; then
+        if python3 -c "import sys; sys.exit(0 if abs($median - $price) <= 0.05 * $price else 1)"; then
+            verdict="within 5 %"
+        else
+            verdict="**beyond 5 %**"
+            model_misses=$((model_misses + 1))
+        fi
+    else
+        verdict="not judged (other data than the calibration's)"
+    fi
+    model_rows+=("| $label | $(mega "$median") | $(mega "$price") | $diff | $verdict |")
+}
 for scenario in "${scenarios[@]}"; do
-    for math in "${maths[@]}"; do
+    # shellcheck disable=SC2046 # the math choices are words
+    for math in $(maths_for "$scenario"); do
         base="$(base_for "$scenario" "$math")"
         measure "$base" "$scenario $math" "--features $(features_for "$math")" 300 car_defmt_controls
         counted="$(log_value "$base.log" "counter check:" as)"
         median_of["$scenario $math"]="$median"
         rows+=("| $scenario | $math | $figures")
+        if [ "$math" = mixed ]; then
+            case "$scenario" in
+                finite-horizon*) model_row "$base" "$scenario" judged ;;
+                *) model_row "$base" "$scenario" no ;;
+            esac
+        fi
+        if [ "$scenario $math" = "finite-horizon-budget mixed" ]; then
+            car_budget_median="$median"
+            car_budget_max="$(log_value "$base.log" "instructions per step:" max)"
+        fi
         verdict_flash+=("$flash_defmt")
         verdict_flash_text+=("$flash")
         verdict_ram+=("$((ram + program_stack))")
@@ -166,6 +200,9 @@ for plant_name in "${plant_names[@]}"; do
         measure "$base" "$plant_name (cart-pole) $math" "--features cartpole,$(features_for "$math")" 600 \
             plant_defmt_controls
         plant_rows+=("| $plant_name | $math | $figures")
+        if [ "$math" = mixed ]; then
+            model_row "$base" "$plant_name (cart-pole)" judged
+        fi
         if [ "$plant_name $math" = "cartpole-swingup-budget-short mixed" ]; then
             budget_median="$median"
             budget_max="$(log_value "$base.log" "instructions per step:" max)"
@@ -221,6 +258,21 @@ per_sincos=$(((s1_libm_median - s1_mixed_median) / sincos_s1))
     echo "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
     printf '%s\n' "${plant_rows[@]}"
     echo
+    echo "## The cost model"
+    echo
+    echo "What \`tuner frontier\` and \`tuner search --max-instructions\` budget with: the price"
+    echo "\`benches/m4f/cost-model.json\` gives each mixed-math trace's planner (its plant and"
+    echo "shape, method, iterations and starts; \`firmware/model_price.py\`), beside the median the"
+    echo "firmware measured. The car's model is calibrated on scenario 1's recorded states"
+    echo "(\`benches/m4f\`); the car's work depends on the data (the collision bump and the road"
+    echo "edge call \`exp\` only where they are non-zero), so scenarios 2 and 3 are shown, not judged."
+    echo
+    echo "| trace | measured median | cost model | difference | check |"
+    echo "|---|---:|---:|---:|---|"
+    printf '%s\n' "${model_rows[@]}"
+    echo
+    echo "- Cost model against the judged medians: $([ "$model_misses" -eq 0 ] && echo "every one within 5 %: met" || echo "$model_misses beyond 5 %: **missed**")."
+    echo
     echo "## Targets"
     echo
     echo "- Instructions per step, scenario 1 with mixed math: median $(mega "$s1_mixed_median")," \
@@ -231,6 +283,9 @@ per_sincos=$(((s1_libm_median - s1_mixed_median) / sincos_s1))
     echo "  controls as bits and as decimals made with integer arithmetic, keeping \`core::fmt\`'s"
     echo "  float formatting (about 20 KB) out of the image; the defmt build sends the bits only."
     echo "- RAM + stack (whole program), largest: $max_ram B, target ≤ 4 KB: $(pass "$max_ram" "$target_ram")."
+    echo "- Car budget (\`finite-horizon-budget\`: scenario 1 with the planner \`tuner frontier\` chose"
+    echo "  under 0.30 M, \`results/finite-horizon-budget.toml\`), mixed math: median"
+    echo "  $(mega "$car_budget_median"), max $(mega "$car_budget_max"); goal ≤ 0.30 M per step: $(pass "$car_budget_max" 300000)."
     echo
     echo "## Where the instructions go"
     echo

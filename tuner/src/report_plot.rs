@@ -1,4 +1,4 @@
-//! The files of `tuner reproduce`: its report in Markdown ([`write`]) and SVG plots.
+//! The files of `tuner reproduce`: its report in Markdown ([`write()`]) and SVG plots.
 //!
 //! Each has its legend in a row above the charts (never over a bar or a point), whole
 //! numbers on counting axes (`n_init` is `1, 2, 5`, not `1.0, 2.0`), and text at even
