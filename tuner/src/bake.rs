@@ -74,6 +74,30 @@ pub struct Baked {
     /// Warnings for standard error ([`crate::result::SearchResult::task`]: the scenario
     /// at the recorded path differs from the copy embedded in the result).
     pub warnings: Vec<String>,
+    /// The planner settings the weights were tuned for, in words (from the result's
+    /// scenario; `None` where it cannot be loaded): a weight vector is tuned for one
+    /// planner, and the controller that ships it needs the same.
+    pub planner: Option<String>,
+}
+
+/// `task`'s planner settings in words: `horizon 10, 1 initialization x 100 iterations,
+/// learning rate 0.3, gradient method`.
+fn planner_words(task: &dyn host_sim::task::Task) -> Option<String> {
+    let p = crate::cost_model::planner_settings(task).ok()?;
+    Some(format!(
+        "horizon {}, {} initialization{}{} x {} iterations, learning rate {}, {} method",
+        p.horizon,
+        p.inits,
+        if p.inits == 1 { "" } else { "s" },
+        if p.warm_start {
+            " and the warm start"
+        } else {
+            ""
+        },
+        p.iterations,
+        p.learning_rate,
+        p.method
+    ))
 }
 
 /// Text that goes into a comment of the generated files: no line breaks or other
@@ -199,14 +223,17 @@ pub fn load_with_registry(registry: &Registry, paths: &[PathBuf]) -> Result<Vec<
             }
         }
         if !result.is_car() {
-            let warnings = if result.scenario_toml.is_some() && registry.has_plant(&result.plant) {
-                result.task(registry, path)?.warnings
-            } else {
-                Vec::new()
-            };
+            let (warnings, planner) =
+                if result.scenario_toml.is_some() && registry.has_plant(&result.plant) {
+                    let found = result.task(registry, path)?;
+                    (found.warnings, planner_words(found.task.as_ref()))
+                } else {
+                    (Vec::new(), None)
+                };
             let mut b = load_plant(path, result)?;
             b.path = shown;
             b.warnings = warnings;
+            b.planner = planner;
             out.push(b);
             continue;
         }
@@ -247,6 +274,7 @@ pub fn load_with_registry(registry: &Registry, paths: &[PathBuf]) -> Result<Vec<
             result,
             lanes: Some(lanes),
             warnings: found.warnings,
+            planner: planner_words(found.task.as_ref()),
         });
     }
     generic_names(&out)?;
@@ -277,6 +305,7 @@ fn load_plant(path: &Path, result: SearchResult) -> Result<Baked, String> {
         result,
         lanes: None,
         warnings: Vec::new(),
+        planner: None,
     })
 }
 
@@ -361,6 +390,9 @@ fn provenance_lines(b: &Baked) -> Vec<String> {
         ),
         format!("Result file: {}.", b.path),
     ];
+    if let Some(p) = &b.planner {
+        lines.push(format!("Tuned for the planner: {p}."));
+    }
     if let Some(v) = &r.validation {
         lines.push(format!(
             "Held out ({} starts): best {:?}, true weights {:?}{}.",

@@ -33,6 +33,7 @@ pub const CARTPOLE_SWINGUP_LR2_FEATURES: [&str; 6] = ["upright", "centre", "effo
 /// Scenario `cartpole-swingup-budget`, tuned by cmaes (600 evaluations on 8 start(s), seed 5, mixed math).
 /// Fitness (mean true cost): best 88.28541383600013, true weights 89.75450330933293 (1.6 % lower).
 /// Result file: examples/cartpole/results/cartpole-swingup-budget.json.
+/// Tuned for the planner: horizon 20, 1 initialization x 50 iterations, learning rate 1, armijo method.
 /// Held out (24 starts): best 88.60866182210661, true weights 89.5321659362379 (1.0 % lower).
 /// Tuner 0.1.0 at commit c841087b5480f86dd50fdc96a73aa2050c52c67e.
 ///
