@@ -426,7 +426,12 @@ mod tests {
             assert_eq!(bits(&controls), bits(&trace.controls()), "{path:?}");
             replayed += 1;
         }
-        assert_eq!(replayed, 9, "three scenarios, three math choices");
+        // Three paper scenarios in three math choices, and the budget planner's
+        // scenario in the math its budget is priced in.
+        assert_eq!(
+            replayed, 10,
+            "3 scenarios x 3 math choices, and the budget's mixed"
+        );
     }
 
     #[test]
