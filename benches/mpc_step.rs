@@ -14,6 +14,8 @@
 
 #[path = "support/cartpole_hand.rs"]
 mod cartpole_hand;
+#[path = "support/report.rs"]
+mod report;
 
 use criterion::measurement::WallTime;
 use criterion::{criterion_group, criterion_main, BenchmarkGroup, Criterion};
@@ -170,5 +172,9 @@ fn mpc_step(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, mpc_step);
+criterion_group! {
+    name = benches;
+    config = report::criterion();
+    targets = mpc_step
+}
 criterion_main!(benches);

@@ -2,6 +2,9 @@
 //! from the nominal start (scenario 3: both outcomes), libm math; and of the cart-pole
 //! example's swing-up, through the generic `Task` seam (any plant benches this way).
 
+#[path = "support/report.rs"]
+mod report;
+
 use criterion::{criterion_group, criterion_main, Criterion};
 use host_sim::scenario::Scenario;
 use host_sim::task::TaskRun;
@@ -32,5 +35,9 @@ fn rollout(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, rollout);
+criterion_group! {
+    name = benches;
+    config = report::criterion();
+    targets = rollout
+}
 criterion_main!(benches);
