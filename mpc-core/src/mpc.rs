@@ -613,11 +613,16 @@ where
             }
             Method::Armijo => armijo::<P, C, T, M, K>(pass, config, bufs, &lo, &hi),
         };
-        // NaN never wins; ties keep the earlier initialization.
-        let better = match best {
-            None => cost.is_finite(),
-            Some((c, _)) => cost < c,
-        };
+        // A plan with a non-finite entry never wins, whatever its cost: a plant's clamp
+        // (`u.max(lo).min(hi)`) can roll a NaN control out as a finite one, since
+        // `max` returns the other operand on NaN. NaN costs never win either; ties keep
+        // the earlier initialization.
+        let better = cost.is_finite()
+            && bufs.u.iter().all(Vector::all_finite)
+            && match best {
+                None => true,
+                Some((c, _)) => cost < c,
+            };
         if better {
             best = Some((cost, k));
             best_plan = *bufs.u;

@@ -145,3 +145,131 @@ fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("f32"));
 }
+
+/// A NaN plan never wins: under extreme inputs an automatic plant's gradient turns NaN
+/// (a dual number's `inf * 0`), and the plant's clamp `u.max(lo).min(hi)` rolls the
+/// NaN plan out as a finite one (`max` returns the other operand on NaN). The planner
+/// returned `Ok([-22.89331])` here, the lower force limit, with a best plan all NaN.
+/// Now a plan with a non-finite entry never wins, and a step whose every plan is
+/// non-finite fails with the plant's safe control.
+#[test]
+fn a_nan_plan_never_wins_on_the_generic_path() {
+    use mpc_core::{Error, Libm};
+    let p = CartPole {
+        dt: 0.18456189620874763,
+        cart_mass: 2.531032572058852,
+        pole_mass: 1.3261859282005817,
+        half_length: 0.8035141397822921,
+        gravity: 2.2881132660513255,
+        force_max: 22.893310021857353,
+        fence: 0.9007569238327782,
+    };
+    let config = Config {
+        iterations: 42,
+        learning_rate: 0.5972731,
+        inits: mpc_core::heapless::Vec::from_array([SVector::from([0.0f32])]),
+        warm_start: false,
+        method: mpc_core::Method::Gradient,
+    };
+    let mut planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 20, Libm> =
+        Mpc::new(Auto(p), AutoFeatures(SwingUp(p)), config);
+    let x = SVector::from([-0.675339f32, -4.934809, 3.2316747, 10.93172]);
+    let w = SVector::from([
+        0.8601045f32,
+        0.14189987,
+        0.32044324,
+        0.5739592,
+        -0.7455198,
+        -0.9009112,
+    ]);
+    match planner.plan(&x, &(), 0, &w) {
+        Ok(u) => {
+            assert!(u[0].is_finite(), "{u}");
+            assert!(
+                planner.best_plan().iter().all(|u| u[0].is_finite()),
+                "Ok({u}) from a plan with a non-finite entry: {:?}",
+                planner.best_plan()
+            );
+        }
+        Err(f) => {
+            assert_eq!(f.error, Error::NumericalFailure);
+            assert_eq!(f.control, SVector::from([0.0f32]), "the safe control");
+        }
+    }
+}
+
+/// The same invariant over random extreme inputs (a fixed xorshift stream): plant
+/// constants across and beyond their ranges, states up to ±1e3, weights of either sign,
+/// learning rates up to 100, each method. Every step either returns a finite control
+/// within the force limit from a plan with no non-finite entry, or fails with the
+/// plant's safe control. Before the fix, some of these steps returned the lower force
+/// limit as `Ok` from an all-NaN plan.
+#[test]
+fn no_step_returns_ok_from_a_non_finite_plan() {
+    use mpc_core::{Libm, Method};
+    let mut s = 0x9e37_79b9_7f4a_7c15u64;
+    let mut next = move || {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        (s >> 11) as f64 / (1u64 << 53) as f64
+    };
+    let mut span = |lo: f64, hi: f64| lo + (hi - lo) * next();
+    let (mut ok, mut failed) = (0, 0);
+    for i in 0..600 {
+        let p = CartPole {
+            dt: span(0.001, 0.4),
+            cart_mass: span(0.01, 5.0),
+            pole_mass: span(0.01, 3.0),
+            half_length: span(0.05, 2.0),
+            gravity: span(0.0, 30.0),
+            force_max: span(0.1, 40.0),
+            fence: span(0.1, 3.0),
+        };
+        let method = Method::ALL[i % Method::ALL.len()];
+        let config = Config {
+            iterations: 1 + (span(0.0, 42.0) as u32),
+            learning_rate: span(0.01, 100.0) as f32,
+            inits: mpc_core::heapless::Vec::from_array([SVector::from([span(
+                -p.force_max,
+                p.force_max,
+            ) as f32])]),
+            warm_start: i % 3 == 0,
+            method,
+        };
+        let mut planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 20, Libm> =
+            Mpc::new(Auto(p), AutoFeatures(SwingUp(p)), config);
+        for _ in 0..2 {
+            let x = SVector::from([
+                span(-1e3, 1e3) as f32,
+                span(-1e3, 1e3) as f32,
+                span(-1e3, 1e3) as f32,
+                span(-1e3, 1e3) as f32,
+            ]);
+            let w = SVector::from_fn(|_, _| span(-1.0, 1.0) as f32);
+            match planner.plan(&x, &(), 0, &w) {
+                Ok(u) => {
+                    ok += 1;
+                    assert!(
+                        u[0].is_finite() && f64::from(u[0].abs()) <= p.force_max * 1.000_001,
+                        "step {i}: {u}"
+                    );
+                    assert!(
+                        planner.best_plan().iter().all(|u| u[0].is_finite()),
+                        "step {i}: Ok({u}) from {:?}",
+                        planner.best_plan()
+                    );
+                }
+                Err(f) => {
+                    failed += 1;
+                    assert_eq!(f.control, SVector::from([0.0f32]), "step {i}: {f}");
+                }
+            }
+        }
+    }
+    eprintln!("random extreme steps: {ok} returned a control, {failed} the safe control");
+    assert!(
+        ok > 100 && failed > 10,
+        "{ok} / {failed}: the inputs test neither side"
+    );
+}
