@@ -236,9 +236,9 @@ mod tests {
         let s = &m.shapes["car-l3-n1-k5"];
         let by_hand = s.c0 + 3.0 * (s.per_start + 100.0 * s.per_iteration["gradient"]);
         assert_eq!(n, by_hand.round() as u64);
-        // Scenario 1's firmware figure (firmware/REPORT.md, mixed math: 0.458 M median)
+        // Scenario 1's firmware figure (firmware/REPORT.md, mixed math: 0.448 M median)
         // within the calibration's 5 %.
-        assert!((n as f64 - 458_000.0).abs() < 0.05 * 458_000.0, "{n}");
+        assert!((n as f64 - 448_000.0).abs() < 0.05 * 448_000.0, "{n}");
     }
 
     #[test]
