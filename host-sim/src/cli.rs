@@ -628,7 +628,7 @@ fn task_summary(task: &dyn Task, r: &TaskRollout, weights_name: &str, out: &mut 
     use std::fmt::Write as _;
     let _ = writeln!(
         out,
-        "scenario {} (plant {}), {} weights",
+        "scenario {} (plant {}), {}",
         r.scenario, r.plant, weights_name
     );
     let _ = writeln!(

@@ -121,6 +121,13 @@ fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
     assert_eq!(v["plant"], "cartpole");
     assert_eq!(v["feature_names"][4], "energy");
     assert!(String::from_utf8_lossy(&out.stderr).contains("true cost"));
+    // The summary names the weights once ("true weights", not "true weights weights").
+    let summary = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(
+        summary.contains("(plant cartpole), true weights\n")
+            && !summary.contains("weights weights"),
+        "{summary}"
+    );
     let bad = std::process::Command::new(bin)
         .args([
             "run",
