@@ -12,6 +12,11 @@ import json
 import os
 import sys
 
+M4F = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "benches", "m4f")
+sys.path.insert(0, M4F)
+sys.dont_write_bytecode = True
+from calibrate import predict  # noqa: E402  (the model's formula, in one place)
+
 
 def planner_of(path):
     """The shape, method, iterations, starts and math of a trace's planner."""
@@ -38,15 +43,14 @@ def planner_of(path):
 
 def main(argv):
     trace = argv[0]
-    model_path = argv[1] if len(argv) > 1 else os.path.join(
-        os.path.dirname(os.path.abspath(__file__)), "..", "benches", "m4f", "cost-model.json")
+    model_path = argv[1] if len(argv) > 1 else os.path.join(M4F, "cost-model.json")
     models = json.load(open(model_path, encoding="utf-8"))["plants"]
     shape, method, iterations, starts, math = planner_of(trace)
     m = models.get(shape)
     if math != "mixed" or m is None or method not in m["per_iteration"]:
         print("-")
         return
-    print(round(m["c0"] + starts * (m["per_start"] + iterations * m["per_iteration"][method])))
+    print(round(predict(m, method, iterations, starts)))
 
 
 if __name__ == "__main__":
