@@ -10,42 +10,25 @@ use cartpole::{CartPole, SwingUp};
 use libfuzzer_sys::fuzz_target;
 use mpc_core::{Auto, AutoFeatures, Config, Libm, Method, Mpc, SVector};
 
-/// Reads numbers from the input, zero past its end.
-struct Input<'a>(&'a [u8]);
+#[path = "input.rs"]
+mod input;
+use input::Input;
 
-impl Input<'_> {
-    fn byte(&mut self) -> u8 {
-        match self.0.split_first() {
-            Some((b, rest)) => {
-                self.0 = rest;
-                *b
-            }
-            None => 0,
-        }
-    }
-    fn f32(&mut self) -> f32 {
-        f32::from_bits(u32::from_le_bytes([
-            self.byte(),
-            self.byte(),
-            self.byte(),
-            self.byte(),
-        ]))
-    }
-    fn f64(&mut self) -> f64 {
-        f64::from(self.f32())
-    }
+/// The next `f32` as an `f64` (a plant constant).
+fn f64_of(input: &mut Input<'_>) -> f64 {
+    f64::from(input.f32())
 }
 
 fuzz_target!(|data: &[u8]| {
     let mut input = Input(data);
     let p = CartPole {
-        dt: input.f64(),
-        cart_mass: input.f64(),
-        pole_mass: input.f64(),
-        half_length: input.f64(),
-        gravity: input.f64(),
-        force_max: input.f64(),
-        fence: input.f64(),
+        dt: f64_of(&mut input),
+        cart_mass: f64_of(&mut input),
+        pole_mass: f64_of(&mut input),
+        half_length: f64_of(&mut input),
+        gravity: f64_of(&mut input),
+        force_max: f64_of(&mut input),
+        fence: f64_of(&mut input),
     };
     let method = Method::ALL[usize::from(input.byte()) % Method::ALL.len()];
     let config = Config {

@@ -11,30 +11,13 @@ use mpc_core::{
     Observation, PlanIndexing, Planner, State, Weights,
 };
 
-/// Reads `f32`s and small integers from the input, zero past its end.
-struct Input<'a>(&'a [u8]);
+#[path = "input.rs"]
+mod input;
+use input::Input;
 
-impl Input<'_> {
-    fn byte(&mut self) -> u8 {
-        match self.0.split_first() {
-            Some((b, rest)) => {
-                self.0 = rest;
-                *b
-            }
-            None => 0,
-        }
-    }
-    fn f32(&mut self) -> f32 {
-        f32::from_bits(u32::from_le_bytes([
-            self.byte(),
-            self.byte(),
-            self.byte(),
-            self.byte(),
-        ]))
-    }
-    fn state(&mut self) -> State {
-        State::new(self.f32(), self.f32(), self.f32(), self.f32())
-    }
+/// A car state from the next four `f32`s.
+fn state(input: &mut Input<'_>) -> State {
+    State::new(input.f32(), input.f32(), input.f32(), input.f32())
 }
 
 fn check(r: Result<Control, mpc_core::Fault<Control>>, m: &Model) {
@@ -81,9 +64,9 @@ fn run<M: Math<R = f32>>(input: &mut Input<'_>) {
         }
     }
     let model = Model::paper(1.0);
-    let robot = input.state();
-    let a_state = input.state();
-    let b_state = input.state();
+    let robot = state(input);
+    let a_state = state(input);
+    let b_state = state(input);
     let plan: Vec<Control> = (0..input.byte() % 8)
         .map(|_| Control::new(input.f32(), input.f32()))
         .collect();
