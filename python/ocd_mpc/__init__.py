@@ -14,6 +14,22 @@ tuner's result files, computed by the project's own Rust code (the same bits as 
 - :class:`Search` is ``tuner search`` one generation at a time; ``python -m ocd_mpc
   search --dask ...`` runs it with the evaluations on a Dask cluster
   (:mod:`ocd_mpc.cluster`).
+
+The package follows the command lines' rules: weights are refused as ``host-sim run
+--weights`` refuses them, with its message (each an ``f32`` weight: finite, at most
+3.4e38 in magnitude, 0 or at least 1.2e-38; not all zero); arrays of booleans, strings,
+complex numbers or objects are refused (:class:`InputError` naming the argument), not
+converted; and no result file gets weights that are not unit length. Every size is
+bounded before anything is allocated for it (:class:`InputError` past a bound):
+
+- :data:`MAX_DIMENSION` (1000): coordinates of an optimizer (``Cmaes``'s ``x0``,
+  ``RandomSearch``'s ``n_features``) and of a vector to ``normalize``;
+- :data:`MAX_BATCH` (1000000, the tuner's largest budget): rows of one batch (weights of
+  one ``fitness``/``costs`` call, candidates told), ``Cmaes``'s popsize,
+  ``RandomSearch.ask``'s count;
+- :data:`MAX_VALUES` (100000000, 800 MB of float64): numbers in one array handed in or
+  out, popsize × dimension of a generation, rollouts (rows × starts) of one call;
+- :data:`MAX_STARTS` (10000, ``--inits`` and ``--validate``'s bound): start states.
 """
 
 from __future__ import annotations
@@ -26,6 +42,7 @@ import numpy as np
 
 from ._errors import (
     CheckpointError,
+    ClusterError,
     Error,
     FileError,
     InputError,
@@ -36,6 +53,10 @@ from ._errors import (
     SettingsError,
 )
 from ._native import (
+    MAX_BATCH,
+    MAX_DIMENSION,
+    MAX_STARTS,
+    MAX_VALUES,
     Cmaes,
     OutputLock,
     Problem,
@@ -114,7 +135,12 @@ def read_result(path: PathLike) -> Dict[str, Any]:
 
 
 __all__ = [
+    "MAX_BATCH",
+    "MAX_DIMENSION",
+    "MAX_STARTS",
+    "MAX_VALUES",
     "CheckpointError",
+    "ClusterError",
     "Cmaes",
     "Error",
     "FileError",

@@ -40,6 +40,11 @@ class LockedError(Error):
     """Another search is writing the same output."""
 
 
+class ClusterError(Error):
+    """The Dask cluster could not be reached (``--dask tcp://...``) or started
+    (``--dask local:N``)."""
+
+
 __all__ = [
     "Error",
     "InputError",
@@ -50,4 +55,5 @@ __all__ = [
     "CheckpointError",
     "OptimizerError",
     "LockedError",
+    "ClusterError",
 ]

@@ -12,6 +12,25 @@ _Floats = Union[Sequence[float], Sequence[Sequence[float]], npt.ArrayLike]
 _F64 = npt.NDArray[np.float64]
 _F32 = npt.NDArray[np.float32]
 
+# The limits every size is checked against before anything is allocated for it (past
+# one: ``InputError``). Arrays are of real numbers (floats or integers); booleans,
+# strings, complex numbers and objects raise ``InputError`` naming the argument.
+
+#: The most coordinates of an optimizer (``Cmaes``'s ``x0``, ``RandomSearch``'s
+#: ``n_features``) and of a vector to ``normalize``: 1000.
+MAX_DIMENSION: int
+#: The most rows of one batch (weights of one ``fitness``/``costs``/``block_costs``
+#: call, candidates told), ``Cmaes``'s popsize and ``RandomSearch.ask``'s count:
+#: 1000000, the tuner's largest budget.
+MAX_BATCH: int
+#: The most numbers in one array handed in or out, popsize × dimension of a
+#: generation, and rollouts (weight rows × starts) of one call: 100000000 (800 MB of
+#: float64).
+MAX_VALUES: int
+#: The most start states of a ``Problem`` or ``block_costs`` (``--inits`` 1 to 10000,
+#: ``--validate`` at most 10000): 10000.
+MAX_STARTS: int
+
 class Scenario:
     """A scenario of one plant: a built-in or a TOML file."""
 
@@ -90,7 +109,26 @@ class Problem:
         wind_seeds: Optional[Sequence[Optional[int]]] = None,
     ) -> None:
         """The training starts of ``tuner search --seed SEED --inits INITS``, or the
-        given ``starts`` with their ``wind_seeds``."""
+        given ``starts`` (at most ``MAX_STARTS``) with their ``wind_seeds``."""
+    @staticmethod
+    def for_search(
+        scenario: Union[Scenario, str],
+        *,
+        method: str = "cmaes",
+        budget: int = 85,
+        inits: Optional[int] = None,
+        nominal_start: bool = False,
+        seed: int = 1,
+        wind: bool = False,
+        math: str = "libm",
+        sigma0: Optional[float] = None,
+        ipop: bool = False,
+    ) -> Problem:
+        """The problem of ``Search(scenario, ...)``, its settings checked as ``tuner
+        search`` checks them before any rollout (``SettingsError``, ``ScenarioError``)."""
+    def held_out_starts(self, n: int) -> _F32:
+        """The ``n`` held-out starts of ``--validate n``; ``SettingsError`` (the tuner's
+        message) for 0, above 10000, or one that is one of this problem's starts."""
     @property
     def starts(self) -> _F32:
         """The start states, an M×S array."""
@@ -105,9 +143,13 @@ class Problem:
         """The number of features."""
     def fitness(self, weights: _Floats) -> Any:
         """The fitness of each row of an N×F array (an N array; a float for one
-        vector): the mean true cost over the starts, the same bits as ``tuner search``."""
+        vector): the mean true cost over the starts, the same bits as ``tuner search``.
+        N at most ``MAX_BATCH``, N × starts at most ``MAX_VALUES``; weights refused as
+        ``host-sim run --weights`` refuses them (not ``f32`` weights: beyond 3.4e38,
+        nonzero below 1.2e-38, not finite; all zero), with its message."""
     def costs(self, weights: _Floats) -> _F64:
-        """The N×M true costs of each (row, start)."""
+        """The N×M true costs of each (row, start) (the limits and checks of
+        ``fitness``)."""
 
 def block_costs(
     scenario_toml: str,
@@ -117,13 +159,17 @@ def block_costs(
     math: str = "libm",
 ) -> _F64:
     """A Dask worker's task: the N×M true costs of weights × starts of a scenario given
-    as canonical TOML."""
+    as canonical TOML (the limits and checks of ``Problem.fitness``)."""
 
 def mean_costs(costs: _Floats) -> _F64:
-    """Each row's mean, summed in start order (``tuner search``'s fitness)."""
+    """Each row's mean, summed in start order (``tuner search``'s fitness); at most
+    ``MAX_VALUES`` costs."""
 
 def normalize(weights: _Floats) -> _F64:
-    """``w / |w|``, as the tuner normalizes its candidates."""
+    """``w / |w|``, as the tuner normalizes its candidates, of at most ``MAX_DIMENSION``
+    weights; weights the command lines refuse raise ``InputError`` with their message,
+    and so does a result with a weight that is 0 or subnormal in ``f32``: the result is
+    always unit length."""
 
 def test_seeds(n: int) -> List[int]:
     """The seeds of the first ``n`` held-out test starts."""
@@ -143,9 +189,12 @@ class Cmaes:
         popsize: Optional[int] = None,
         ipop: bool = False,
     ) -> None:
-        """CMA-ES from mean ``x0`` with step size ``sigma0``, seeded by ``seed``."""
+        """CMA-ES from mean ``x0`` (at most ``MAX_DIMENSION`` coordinates) with step size
+        ``sigma0``, seeded by ``seed``; ``popsize`` 2 to ``MAX_BATCH`` with popsize × n
+        at most ``MAX_VALUES`` (``InputError`` past them)."""
     def ask(self) -> _F64:
-        """The next generation's candidates, a λ×n array."""
+        """The next generation's candidates, a λ×n array (``InputError`` if IPOP's
+        restarts grew λ past ``MAX_BATCH`` or λ × n past ``MAX_VALUES``)."""
     def tell(self, candidates: _Floats, fitness: _Floats) -> None:
         """Tells the fitness of the asked candidates (lower is better)."""
     @property
@@ -177,18 +226,21 @@ class Cmaes:
         """The whole state as JSON."""
     @staticmethod
     def from_json(text: str) -> Cmaes:
-        """An optimizer from ``to_json``'s text."""
+        """An optimizer from ``to_json``'s text (``InputError`` for a dimension or
+        popsize past the limits of ``Cmaes(...)``)."""
 
 class RandomSearch:
     """The project's random search as an ask/tell object."""
 
     def __init__(self, n_features: int, *, seed: int = 1) -> None:
-        """Random unit vectors in ``n_features`` dimensions from seed ``seed``."""
+        """Random unit vectors in ``n_features`` dimensions (1 to ``MAX_DIMENSION``) from
+        seed ``seed``."""
     @property
     def popsize(self) -> int:
         """The tuner's population size."""
     def ask(self, count: Optional[int] = None) -> _F64:
-        """``count`` new unit vectors, a count×n array."""
+        """``count`` new unit vectors (at most ``MAX_BATCH``, count × n at most
+        ``MAX_VALUES``), a count×n array."""
     def tell(self, candidates: _Floats, fitness: _Floats) -> None:
         """Tells the fitness of candidates (the best is kept)."""
     @property
@@ -213,7 +265,8 @@ class Tuning:
     ) -> None:
         """A tuning of ``scenario`` on the starts of ``tuner search --seed --inits``."""
     def fitness(self, weights: _Floats) -> Any:
-        """The fitness of each row (normalized first), recorded."""
+        """The fitness of each row (normalized first, as ``normalize``: the weights it
+        refuses are refused), recorded."""
     @property
     def baseline(self) -> float:
         """The true weights' fitness."""
@@ -306,7 +359,8 @@ def read_result_json(path: _Path) -> str:
     """Reads and checks a tuner result file; its JSON text."""
 
 def write_result(path: _Path, result: Union[str, Dict[str, Any]]) -> None:
-    """Checks result-file content and writes it atomically."""
+    """Checks result-file content (as the tuner reads it, and every weight vector unit
+    length: ``FileError`` naming the field) and writes it atomically."""
 
 def checkpoint_path(out: _Path) -> Path:
     """``<out>.checkpoint``."""

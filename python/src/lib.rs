@@ -7,14 +7,19 @@
 //!
 //! Errors are raised as the exception classes of `ocd_mpc._errors` (all subclasses of
 //! `ocd_mpc.Error`) with the text the command line prints after `error:`; bad input
-//! (shapes, NaN, feature counts) is checked before any rollout, so nothing here panics
-//! on what Python hands it.
+//! (shapes, NaN, feature counts, weights the command lines refuse, arrays of booleans,
+//! strings or complex numbers) is checked before any rollout, and every size (an
+//! array's shape, a count, a population) against the limits below before anything is
+//! allocated for it, so nothing here panics or aborts on what Python hands it.
 
 use host_sim::task::{check_weights, start_seed, Registry, Task, TaskRun};
 use host_sim::world::{run, wind_sequence, MathChoice, Run};
-use numpy::{PyArray1, PyArray2, PyArrayDyn, PyArrayMethods, PyUntypedArrayMethods};
+use numpy::{
+    PyArray1, PyArray2, PyArrayDescrMethods, PyArrayDyn, PyArrayMethods, PyUntypedArray,
+    PyUntypedArrayMethods,
+};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyBool, PyDict};
 use rayon::prelude::*;
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -95,73 +100,217 @@ fn method(py: Python<'_>, name: &str) -> PyResult<Method> {
     }
 }
 
-/// `obj` as a float64 numpy array (lists, tuples, float32 arrays are converted).
+// ---------------------------------------------------------------------------------------
+// Limits: every size is checked against these before anything is allocated for it (a
+// size past them raised nothing and aborted the interpreter: a failed allocation).
+
+/// The most coordinates of an optimizer's vectors: `Cmaes`'s dimension (its covariance
+/// matrix and eigenvectors are n×n: 16 MB at 1000) and `RandomSearch`'s `n_features`.
+/// The scenarios have 6 or 7 features.
+const MAX_DIMENSION: usize = 1000;
+
+/// The most rows of one batch: candidates of one generation (`Cmaes`'s popsize,
+/// `RandomSearch.ask`'s count), weight rows of one `fitness`/`costs` call, candidates
+/// told at once. The tuner's largest budget (`Settings::validate`: at most 1000000
+/// evaluations): no search evaluates more.
+const MAX_BATCH: usize = 1_000_000;
+
+/// The most numbers in one array handed in or out (800 MB as float64): rows × columns
+/// of an input, popsize × dimension of a generation, and the rollouts (candidates ×
+/// starts) of one call.
+const MAX_VALUES: usize = 100_000_000;
+
+/// The most start states of a problem: `tuner search --inits` (1 to 10000) and
+/// `--validate` (at most 10000 held-out starts).
+const MAX_STARTS: usize = ts::MAX_HELD_OUT;
+
+/// A count argument `what` (any Python integer, however large: a numpy integer too) in
+/// `lo..=hi`, else an input error naming it.
+fn count_arg(
+    py: Python<'_>,
+    obj: &Bound<'_, PyAny>,
+    what: &str,
+    lo: usize,
+    hi: usize,
+    unit: &str,
+) -> PyResult<usize> {
+    let not_int = || input(py, format!("{what}: {} is not an integer", repr(obj)));
+    if obj.is_instance_of::<PyBool>() {
+        return Err(not_int());
+    }
+    let i = py
+        .import("operator")?
+        .call_method1("index", (obj,))
+        .map_err(|_| not_int())?;
+    if i.lt(lo)? {
+        return Err(input(py, format!("{what}: {i}; at least {lo}")));
+    }
+    if i.gt(hi)? {
+        return Err(input(py, format!("{what}: {i} {unit}; at most {hi}")));
+    }
+    i.extract()
+}
+
+/// `repr(obj)`, shortened.
+fn repr(obj: &Bound<'_, PyAny>) -> String {
+    let r = obj
+        .repr()
+        .map_or_else(|_| "?".to_owned(), |r| r.to_string());
+    if r.chars().count() > 40 {
+        format!("{}...", r.chars().take(40).collect::<String>())
+    } else {
+        r
+    }
+}
+
+/// `obj` as a numpy array of real numbers (floats or integers of any width: lists and
+/// tuples of them too), not yet converted, so that its shape is checked before anything
+/// is copied. Booleans, strings, complex numbers and objects are refused, naming `what`
+/// (numpy would convert `True`, `"1.5"` and drop an imaginary part).
+fn real_array<'py>(
+    py: Python<'py>,
+    obj: &Bound<'py, PyAny>,
+    what: &str,
+) -> PyResult<Bound<'py, PyUntypedArray>> {
+    let arr = py
+        .import("numpy")?
+        .call_method1("asarray", (obj,))
+        .map_err(|e| input(py, format!("{what}: not an array of numbers ({e})")))?;
+    let arr = arr
+        .downcast_into::<PyUntypedArray>()
+        .map_err(|e| input(py, format!("{what}: not an array of numbers ({e})")))?;
+    let dtype = arr.dtype();
+    let kind = match dtype.kind() {
+        b'f' | b'i' | b'u' => return Ok(arr),
+        b'b' => "booleans",
+        b'U' | b'S' => "strings",
+        b'c' => "complex numbers",
+        b'O' => "Python objects",
+        b'M' | b'm' => "dates or times",
+        _ => "not numbers",
+    };
+    Err(input(
+        py,
+        format!(
+            "{what}: not an array of numbers: {kind} (dtype {}); expected real floats or integers",
+            dtype
+                .str()
+                .map_or_else(|_| "?".to_owned(), |s| s.to_string())
+        ),
+    ))
+}
+
+/// A checked real array as float64 (no copy for a float64 array).
+fn to_f64<'py>(
+    py: Python<'py>,
+    arr: &Bound<'py, PyUntypedArray>,
+    what: &str,
+) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
+    let np = py.import("numpy")?;
+    np.call_method1("asarray", (arr, "float64"))?
+        .downcast_into::<PyArrayDyn<f64>>()
+        .map_err(|e| input(py, format!("{what}: not an array of numbers ({e})")))
+}
+
+/// `obj` as a float64 numpy array of at most `max` numbers (`real_array`, then
+/// converted).
 fn as_f64_array<'py>(
     py: Python<'py>,
     obj: &Bound<'py, PyAny>,
     what: &str,
+    max: usize,
 ) -> PyResult<Bound<'py, PyArrayDyn<f64>>> {
-    let np = py.import("numpy")?;
-    let arr = np
-        .call_method1("asarray", (obj, "float64"))
-        .map_err(|e| input(py, format!("{what}: not an array of numbers ({e})")))?;
-    arr.downcast_into::<PyArrayDyn<f64>>()
-        .map_err(|e| input(py, format!("{what}: not an array of numbers ({e})")))
+    let arr = real_array(py, obj, what)?;
+    if arr.len() > max {
+        return Err(input(
+            py,
+            format!(
+                "{what}: {} numbers (shape {:?}); at most {max}",
+                arr.len(),
+                arr.shape()
+            ),
+        ));
+    }
+    to_f64(py, &arr, what)
 }
 
-/// A matrix of rows (each `cols` long, finite) from a 2-D array, or from a 1-D one as
-/// one row (`true` in the result: the input was one vector).
+/// A matrix of rows (each `cols` long; at most `max_rows` of them; finite unless
+/// `finite` is false, for the caller to check) from a 2-D array, or from a 1-D one as
+/// one row (`true` in the result: the input was one vector). The shape is checked
+/// before anything is copied.
 fn rows(
     py: Python<'_>,
     obj: &Bound<'_, PyAny>,
     what: &str,
     cols: usize,
     names: &str,
+    max_rows: usize,
+    finite: bool,
 ) -> PyResult<(Vec<Vec<f64>>, bool)> {
-    let arr = as_f64_array(py, obj, what)?;
-    let ro = arr.readonly();
-    let view = ro.as_array();
-    let (out, single): (Vec<Vec<f64>>, bool) = match view.ndim() {
-        1 => (vec![view.iter().copied().collect()], true),
-        2 => (
-            view.outer_iter()
-                .map(|r| r.iter().copied().collect())
-                .collect(),
-            false,
-        ),
-        d => {
+    let raw = real_array(py, obj, what)?;
+    let shape = raw.shape().to_vec();
+    let (n, len, single) = match shape[..] {
+        [len] => (1, len, true),
+        [n, len] => (n, len, false),
+        _ => {
             return Err(input(
                 py,
                 format!(
-                    "{what}: a {d}-dimensional array with shape {:?}; expected one vector of {cols} or an N×{cols} matrix",
-                    arr.shape()
+                    "{what}: a {}-dimensional array with shape {shape:?}; expected one vector of {cols} or an N×{cols} matrix",
+                    shape.len()
                 ),
             ))
         }
     };
-    for (i, r) in out.iter().enumerate() {
+    if len != cols && (single || n > 0) {
         let at = if single {
             what.to_owned()
         } else {
-            format!("{what}[{i}]")
+            format!("{what}[0]")
         };
-        if r.len() != cols {
-            return Err(input(
-                py,
-                format!("{at}: {} values for {cols} {names}", r.len()),
-            ));
-        }
-        if let Some(j) = r.iter().position(|x| !x.is_finite()) {
-            return Err(input(
-                py,
-                format!("{at}: entry {j} is {}, not finite", r[j]),
-            ));
+        return Err(input(py, format!("{at}: {len} values for {cols} {names}")));
+    }
+    if n > max_rows || n.saturating_mul(cols) > MAX_VALUES {
+        return Err(input(
+            py,
+            format!(
+                "{what}: {n} rows; at most {}",
+                max_rows.min(MAX_VALUES / cols.max(1))
+            ),
+        ));
+    }
+    let arr = to_f64(py, &raw, what)?;
+    let ro = arr.readonly();
+    let view = ro.as_array();
+    let out: Vec<Vec<f64>> = if single {
+        vec![view.iter().copied().collect()]
+    } else {
+        view.outer_iter()
+            .map(|r| r.iter().copied().collect())
+            .collect()
+    };
+    if finite {
+        for (i, r) in out.iter().enumerate() {
+            if let Some(j) = r.iter().position(|x| !x.is_finite()) {
+                let at = if single {
+                    what.to_owned()
+                } else {
+                    format!("{what}[{i}]")
+                };
+                return Err(input(
+                    py,
+                    format!("{at}: entry {j} is {}, not finite", r[j]),
+                ));
+            }
         }
     }
     Ok((out, single))
 }
 
-/// Weight rows for `task`: `rows` with the feature count, each not all zero.
+/// Weight rows for `task` (at most [`MAX_BATCH`]): `rows` with the feature count, each
+/// refused as the command lines refuse `--weights` ([`check_weights`]: each an `f32`
+/// weight, finite and 0 or normal in `f32`; not all zero), with their message (prefixed
+/// `weights[i]: ` for a row of a matrix).
 fn weight_rows(
     py: Python<'_>,
     obj: &Bound<'_, PyAny>,
@@ -174,16 +323,61 @@ fn weight_rows(
         "weights",
         names.len(),
         &format!("features ({})", names.join(", ")),
+        MAX_BATCH,
+        false,
     )?;
     for (i, r) in w.iter().enumerate() {
-        if r.iter().all(|x| *x == 0.0) {
-            return Err(input(py, format!("weights[{i}]: all zero")));
-        }
+        check_weights(r).map_err(|e| input(py, row_message(single, i, &e)))?;
     }
     Ok((w, single))
 }
 
-/// Start rows for `task`, each checked as a start of the task.
+/// The message `e` of weight row `i`: as is for a single vector, else `weights[i]: e`.
+fn row_message(single: bool, i: usize, e: &str) -> String {
+    if single {
+        e.to_owned()
+    } else {
+        format!("weights[{i}]: {e}")
+    }
+}
+
+/// Weight rows normalized as the tuner normalizes its candidates ([`ts::normalize`]),
+/// each checked again ([`check_weights`]): `w / |w|` of accepted weights is always unit
+/// length (|w|² lies between 1e-76 and 1e77 times the feature count), but a weight tiny
+/// beside the largest becomes 0 or subnormal in `f32`, which `tuner bake` refuses in a
+/// result file.
+fn normalized_rows(py: Python<'_>, w: &[Vec<f64>], single: bool) -> PyResult<Vec<Vec<f64>>> {
+    w.iter()
+        .enumerate()
+        .map(|(i, r)| {
+            let n = ts::normalize(r);
+            check_weights(&n).map_err(|e| {
+                input(
+                    py,
+                    row_message(single, i, &format!("normalized (w / |w|): {e}")),
+                )
+            })?;
+            Ok(n)
+        })
+        .collect()
+}
+
+/// The rollouts of `rows` weight rows on `starts` starts, refused past [`MAX_VALUES`]
+/// before any is run (their costs are kept: one number each).
+fn check_rollouts(py: Python<'_>, rows: usize, starts: usize) -> PyResult<()> {
+    if rows.saturating_mul(starts) > MAX_VALUES {
+        return Err(input(
+            py,
+            format!(
+                "weights: {rows} rows on {starts} starts are {} rollouts; at most {MAX_VALUES} in one call",
+                rows as u128 * starts as u128
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Start rows for `task` (at most [`MAX_STARTS`]), each checked as a start of the task.
 fn start_rows(py: Python<'_>, obj: &Bound<'_, PyAny>, task: &dyn Task) -> PyResult<Vec<Vec<f32>>> {
     let names = task.state_names();
     let (s, _) = rows(
@@ -192,6 +386,8 @@ fn start_rows(py: Python<'_>, obj: &Bound<'_, PyAny>, task: &dyn Task) -> PyResu
         "starts",
         names.len(),
         &format!("state entries ({})", names.join(", ")),
+        MAX_STARTS,
+        true,
     )?;
     s.iter()
         .enumerate()
@@ -597,6 +793,58 @@ impl Problem {
         })
     }
 
+    /// The problem of `Search(scenario, ...)` with these arguments, its settings checked
+    /// as `tuner search` checks them before any rollout (the scenario loaded, the
+    /// budget, starts, sigma0 and wind refused with its messages): `python -m ocd_mpc
+    /// search` checks its arguments with it before it takes the lock or evaluates
+    /// anything, in `tuner search`'s order.
+    #[staticmethod]
+    #[pyo3(signature = (scenario, *, method="cmaes", budget=85, inits=None, nominal_start=false, seed=1, wind=false, math="libm", sigma0=None, ipop=false))]
+    #[allow(clippy::too_many_arguments)]
+    fn for_search(
+        py: Python<'_>,
+        scenario: &Bound<'_, PyAny>,
+        method: &str,
+        budget: usize,
+        inits: Option<usize>,
+        nominal_start: bool,
+        seed: u64,
+        wind: bool,
+        math: &str,
+        sigma0: Option<f64>,
+        ipop: bool,
+    ) -> PyResult<Self> {
+        let sc = scenario_arg(py, scenario)?;
+        let s = settings(
+            py,
+            &sc,
+            method,
+            budget,
+            inits,
+            nominal_start,
+            seed,
+            wind,
+            math,
+            sigma0,
+            ipop,
+        )?;
+        Ok(Self {
+            problem: TProblem::with_task(sc.task.clone(), &s).map_err(|e| search_err(py, e))?,
+        })
+    }
+
+    /// The `n` held-out starts of `tuner search --validate n` (an n×S array): a
+    /// `SettingsError` with the tuner's message for `n` = 0 or above 10000, or if one of
+    /// them is one of this problem's starts (the check would not be held out).
+    fn held_out_starts<'py>(
+        &self,
+        py: Python<'py>,
+        n: usize,
+    ) -> PyResult<Bound<'py, PyArray2<f32>>> {
+        let starts = ts::check_held_out(&self.problem, n).map_err(|e| search_err(py, e))?;
+        f32_matrix(py, &starts)
+    }
+
     /// The start states, an M×S float32 array.
     #[getter]
     fn starts<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f32>>> {
@@ -621,16 +869,20 @@ impl Problem {
         self.problem.num_features()
     }
 
-    /// The fitness of each row of `weights` (N×F; a single vector gives a float): the
-    /// mean true cost over the starts, the same bits as `tuner search`. The weights are
-    /// used as given (the tuner normalizes its candidates first: see `normalize`). A
-    /// diverged rollout counts as 1e8. Rollouts run on Rust threads, without the GIL.
+    /// The fitness of each row of `weights` (N×F, N at most `MAX_BATCH` and N × starts
+    /// at most `MAX_VALUES` rollouts; a single vector gives a float): the mean true cost
+    /// over the starts, the same bits as `tuner search`. The weights are used as given
+    /// (the tuner normalizes its candidates first: see `normalize`), and refused as
+    /// `host-sim run --weights` refuses them (non-finite or beyond 3.4e38, nonzero
+    /// below 1.2e-38, all zero: not `f32` weights). A diverged rollout counts as 1e8.
+    /// Rollouts run on Rust threads, without the GIL.
     fn fitness<'py>(
         &self,
         py: Python<'py>,
         weights: &Bound<'py, PyAny>,
     ) -> PyResult<Bound<'py, PyAny>> {
         let (w, single) = weight_rows(py, weights, self.problem.task.as_ref())?;
+        check_rollouts(py, w.len(), self.problem.starts.len())?;
         let p = &self.problem;
         let f = py
             .allow_threads(|| p.fitness(&w))
@@ -643,7 +895,7 @@ impl Problem {
     }
 
     /// The true cost of each (row of `weights`, start): an N×M array whose row means are
-    /// `fitness`.
+    /// `fitness` (the same limits and checks).
     fn costs<'py>(
         &self,
         py: Python<'py>,
@@ -667,6 +919,7 @@ impl Problem {
 /// Every (candidate, start) rollout cost of `problem`, in parallel without the GIL.
 fn costs(py: Python<'_>, problem: &TProblem, w: &[Vec<f64>]) -> PyResult<Vec<Vec<f64>>> {
     let n = problem.starts.len();
+    check_rollouts(py, w.len(), n)?;
     let flat: Result<Vec<f64>, ts::Error> = py.allow_threads(|| {
         (0..w.len() * n)
             .into_par_iter()
@@ -713,7 +966,7 @@ fn mean_costs<'py>(
     py: Python<'py>,
     costs: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let arr = as_f64_array(py, costs, "costs")?;
+    let arr = as_f64_array(py, costs, "costs", MAX_VALUES)?;
     let shape = arr.shape().to_vec();
     if shape.len() != 2 || shape[1] == 0 {
         return Err(input(
@@ -725,18 +978,25 @@ fn mean_costs<'py>(
     Ok(PyArray1::from_vec(py, means(&flat, shape[1])))
 }
 
-/// `w / |w|`, as the tuner normalizes every candidate before evaluating it.
+/// `w / |w|`, as the tuner normalizes every candidate before evaluating it
+/// (`tuner::search::normalize`), of one vector of at most `MAX_DIMENSION` weights.
+/// Weights the command lines refuse are refused with their message (each must be an
+/// `f32` weight: finite, at most 3.4e38, 0 or at least 1.2e-38 in magnitude; not all
+/// zero), and so is a result with a weight that becomes 0 or subnormal in `f32`: what
+/// comes out is always unit length.
 #[pyfunction]
 fn normalize<'py>(
     py: Python<'py>,
     weights: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let arr = as_f64_array(py, weights, "weights")?;
+    let arr = as_f64_array(py, weights, "weights", MAX_DIMENSION)?;
     if arr.ndim() != 1 {
         return Err(input(py, "weights: expected one vector"));
     }
     let w: Vec<f64> = arr.readonly().as_array().iter().copied().collect();
-    Ok(PyArray1::from_vec(py, ts::normalize(&w)))
+    check_weights(&w).map_err(|e| input(py, e))?;
+    let n = normalized_rows(py, &[w], true)?;
+    Ok(PyArray1::from_vec(py, n.concat()))
 }
 
 /// The seeds of the first `n` held-out test starts (`tuner search --validate`; at most
@@ -762,6 +1022,22 @@ fn py_start_seed(seed: u64, j: usize) -> u64 {
 // ---------------------------------------------------------------------------------------
 // Optimizers
 
+/// A generation of `popsize` candidates of `n` coordinates, refused before it is drawn
+/// past [`MAX_BATCH`] candidates or [`MAX_VALUES`] numbers.
+fn check_generation(py: Python<'_>, popsize: usize, n: usize) -> PyResult<()> {
+    if popsize > MAX_BATCH || popsize.saturating_mul(n) > MAX_VALUES {
+        return Err(input(
+            py,
+            format!(
+                "popsize: {popsize} candidates of {n} coordinates; at most {} \
+                 (ocd_mpc.MAX_BATCH candidates, ocd_mpc.MAX_VALUES numbers per generation)",
+                MAX_BATCH.min(MAX_VALUES / n.max(1))
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The project's CMA-ES (the tuner's, pycma's defaults) as an ask/tell object.
 #[pyclass(module = "ocd_mpc")]
 struct Cmaes {
@@ -770,8 +1046,10 @@ struct Cmaes {
 
 #[pymethods]
 impl Cmaes {
-    /// CMA-ES from mean `x0` with step size `sigma0`, seeded by `seed`; `popsize`
-    /// `None` for 4 + ⌊3 ln n⌋; `ipop` for restarts with a doubling population.
+    /// CMA-ES from mean `x0` (at most `MAX_DIMENSION` coordinates) with step size
+    /// `sigma0`, seeded by `seed`; `popsize` `None` for 4 + ⌊3 ln n⌋, else 2 to
+    /// `MAX_BATCH` with popsize × n at most `MAX_VALUES`; `ipop` for restarts with a
+    /// doubling population. A size past its limit raises `InputError`.
     #[new]
     #[pyo3(signature = (x0, sigma0=0.05, *, seed=1, popsize=None, ipop=false))]
     fn new(
@@ -779,26 +1057,42 @@ impl Cmaes {
         x0: &Bound<'_, PyAny>,
         sigma0: f64,
         seed: u64,
-        popsize: Option<usize>,
+        popsize: Option<&Bound<'_, PyAny>>,
         ipop: bool,
     ) -> PyResult<Self> {
-        let arr = as_f64_array(py, x0, "x0")?;
-        if arr.ndim() != 1 || arr.len() == 0 {
+        let raw = real_array(py, x0, "x0")?;
+        if raw.ndim() != 1 || raw.len() == 0 {
             return Err(input(py, "x0: expected a non-empty vector"));
         }
+        if raw.len() > MAX_DIMENSION {
+            return Err(input(
+                py,
+                format!(
+                    "x0: {} coordinates; at most {MAX_DIMENSION} (ocd_mpc.MAX_DIMENSION)",
+                    raw.len()
+                ),
+            ));
+        }
+        let popsize = popsize
+            .map(|p| count_arg(py, p, "popsize", 0, MAX_BATCH, "candidates"))
+            .transpose()?;
+        let arr = to_f64(py, &raw, "x0")?;
         let x: Vec<f64> = arr.readonly().as_array().iter().copied().collect();
         let mut s = cmaes::Settings::new(sigma0);
         s.popsize = popsize;
         s.ipop = ipop;
         let es = cmaes::Cmaes::try_new(&x, &s, seed)
             .map_err(|e| err(py, "OptimizerError", format!("cma-es: {e}")))?;
+        check_generation(py, es.popsize(), es.dimension())?;
         Ok(Self { es })
     }
 
     /// The next generation's candidates, a λ×n array (asking again before `tell`
-    /// returns the same pending candidates).
+    /// returns the same pending candidates). An `InputError` if IPOP's restarts have
+    /// grown the population past `MAX_BATCH` (or popsize × n past `MAX_VALUES`).
     fn ask<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyArray2<f64>>> {
         let c = if self.es.pending().is_empty() {
+            check_generation(py, self.es.popsize(), self.es.dimension())?;
             self.es.ask()
         } else {
             self.es.pending().to_vec()
@@ -815,8 +1109,16 @@ impl Cmaes {
         fitness: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let n = self.es.dimension();
-        let (c, _) = rows(py, candidates, "candidates", n, "coordinates")?;
-        let f = as_f64_array(py, fitness, "fitness")?;
+        let (c, _) = rows(
+            py,
+            candidates,
+            "candidates",
+            n,
+            "coordinates",
+            MAX_BATCH,
+            true,
+        )?;
+        let f = as_f64_array(py, fitness, "fitness", MAX_BATCH)?;
         if f.ndim() != 1 {
             return Err(input(py, "fitness: expected one value per candidate"));
         }
@@ -887,11 +1189,22 @@ impl Cmaes {
             .map_err(|e| err(py, "OptimizerError", format!("cma-es: {e}")))
     }
 
-    /// An optimizer from `to_json`'s text.
+    /// An optimizer from `to_json`'s text; a state past the limits of `Cmaes(...)`
+    /// (dimension, popsize) raises `InputError`.
     #[staticmethod]
     fn from_json(py: Python<'_>, text: &str) -> PyResult<Self> {
         let es = cmaes::Cmaes::from_json(text)
             .map_err(|e| err(py, "OptimizerError", format!("cma-es: {e}")))?;
+        if es.dimension() > MAX_DIMENSION {
+            return Err(input(
+                py,
+                format!(
+                    "cma-es state: dimension {}; at most {MAX_DIMENSION} (ocd_mpc.MAX_DIMENSION)",
+                    es.dimension()
+                ),
+            ));
+        }
+        check_generation(py, es.popsize(), es.dimension())?;
         Ok(Self { es })
     }
 
@@ -914,14 +1227,12 @@ struct RandomSearch {
 
 #[pymethods]
 impl RandomSearch {
-    /// Random search in `n_features` dimensions from seed `seed` (the stream `tuner
-    /// search --method random --seed SEED` draws from).
+    /// Random search in `n_features` dimensions (1 to `MAX_DIMENSION`) from seed `seed`
+    /// (the stream `tuner search --method random --seed SEED` draws from).
     #[new]
     #[pyo3(signature = (n_features, *, seed=1))]
-    fn new(py: Python<'_>, n_features: usize, seed: u64) -> PyResult<Self> {
-        if n_features == 0 {
-            return Err(input(py, "n_features: at least 1"));
-        }
+    fn new(py: Python<'_>, n_features: &Bound<'_, PyAny>, seed: u64) -> PyResult<Self> {
+        let n_features = count_arg(py, n_features, "n_features", 1, MAX_DIMENSION, "dimensions")?;
         Ok(Self {
             n: n_features,
             rng: host_sim::rng::Rng::stream(seed, 2),
@@ -936,14 +1247,22 @@ impl RandomSearch {
         cmaes::default_popsize(self.n)
     }
 
-    /// `count` new unit vectors (the population size by default), a count×n array.
+    /// `count` new unit vectors (the population size by default; at most `MAX_BATCH`,
+    /// and count × n at most `MAX_VALUES`), a count×n array.
     #[pyo3(signature = (count=None))]
     fn ask<'py>(
         &mut self,
         py: Python<'py>,
-        count: Option<usize>,
+        count: Option<&Bound<'py, PyAny>>,
     ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-        let k = count.unwrap_or_else(|| self.popsize());
+        let most = MAX_BATCH.min(MAX_VALUES / self.n);
+        let k = match count {
+            None => self.popsize(),
+            Some(c) => count_arg(py, c, "count", 0, most, "vectors")?,
+        };
+        if k == 0 {
+            return Ok(PyArray2::zeros(py, [0, self.n], false));
+        }
         let c: Vec<Vec<f64>> = (0..k).map(|_| self.rng.unit_vector(self.n)).collect();
         f64_matrix(py, &c)
     }
@@ -955,8 +1274,16 @@ impl RandomSearch {
         candidates: &Bound<'_, PyAny>,
         fitness: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
-        let (c, _) = rows(py, candidates, "candidates", self.n, "coordinates")?;
-        let f = as_f64_array(py, fitness, "fitness")?;
+        let (c, _) = rows(
+            py,
+            candidates,
+            "candidates",
+            self.n,
+            "coordinates",
+            MAX_BATCH,
+            true,
+        )?;
+        let f = as_f64_array(py, fitness, "fitness", MAX_BATCH)?;
         let f: Vec<f64> = f.readonly().as_array().iter().copied().collect();
         if f.len() != c.len() {
             return Err(input(
@@ -1052,8 +1379,9 @@ impl Tuning {
     }
 
     /// The fitness of each row of `weights` (N×F; one vector gives a float), each row
-    /// normalized first as the tuner does, and recorded. Raises `SettingsError` past
-    /// the budget.
+    /// normalized first as the tuner does (`normalize`: weights the command lines refuse
+    /// are refused with their message, so every recorded row is unit length), and
+    /// recorded. Raises `SettingsError` past the budget.
     fn fitness<'py>(
         &mut self,
         py: Python<'py>,
@@ -1079,7 +1407,8 @@ impl Tuning {
                 "the budget is at most 1000000 evaluations",
             ));
         }
-        let normalized: Vec<Vec<f64>> = w.iter().map(|x| ts::normalize(x)).collect();
+        check_rollouts(py, w.len(), self.problem.starts.len())?;
+        let normalized = normalized_rows(py, &w, single)?;
         let p = &self.problem;
         let f = py
             .allow_threads(|| p.fitness(&normalized))
@@ -1174,6 +1503,9 @@ impl Tuning {
                 .allow_threads(|| ts::validate(p, &r, validate))
                 .map_err(|e| search_err(py, e))?;
             r.validation = Some(v);
+        }
+        if let Some((field, problem)) = unnormalized(&r) {
+            return Err(err(py, "FileError", format!("result: {field}: {problem}")));
         }
         Ok(r.to_json())
     }
@@ -1287,7 +1619,7 @@ impl Search {
             let out = (|| -> PyResult<Vec<f64>> {
                 let arr = f64_matrix(py, c)?;
                 let f = evaluate.call1((arr,))?;
-                let f = as_f64_array(py, &f, "the evaluator's fitness")?;
+                let f = as_f64_array(py, &f, "the evaluator's fitness", MAX_BATCH)?;
                 if f.ndim() != 1 {
                     return Err(input(
                         py,
@@ -1433,7 +1765,7 @@ impl Search {
                             "--validate: the search evaluated no candidate",
                         ));
                     }
-                    let (c, _) = rows(py, c, "costs", validate, "held-out starts")?;
+                    let (c, _) = rows(py, c, "costs", validate, "held-out starts", 2, true)?;
                     if c.len() != 2 {
                         return Err(input(
                             py,
@@ -1485,7 +1817,8 @@ fn read_result_json(py: Python<'_>, path: PathBuf) -> PyResult<String> {
 }
 
 /// Checks result-file content (a dict) and writes it to `path` atomically, in the
-/// tuner's own layout.
+/// tuner's own layout: what `tuner bake` would refuse to read is refused (a
+/// `FileError` naming the field), and so is a weight vector that is not unit length.
 #[pyfunction]
 fn write_result(py: Python<'_>, path: PathBuf, result: &Bound<'_, PyAny>) -> PyResult<()> {
     let text = if let Ok(t) = result.extract::<String>() {
@@ -1493,15 +1826,51 @@ fn write_result(py: Python<'_>, path: PathBuf, result: &Bound<'_, PyAny>) -> PyR
     } else {
         dumps(py, result)?
     };
-    let r = SearchResult::parse(&text).map_err(|(field, problem)| {
-        let e = tuner::result::FileError {
-            path: path.display().to_string(),
-            field,
-            problem,
-        };
-        err(py, "FileError", e.to_string())
-    })?;
+    let r = SearchResult::parse(&text)
+        .and_then(|r| unnormalized(&r).map_or(Ok(r), Err))
+        .map_err(|(field, problem)| {
+            let e = tuner::result::FileError {
+                path: path.display().to_string(),
+                field,
+                problem,
+            };
+            err(py, "FileError", e.to_string())
+        })?;
     ts::write_atomically(&path, &r.to_json()).map_err(|e| search_err(py, e))
+}
+
+/// How far from 1 the norm of a result file's weight vector may be: the tuner's
+/// `w / |w|` ([`ts::normalize`]) is within a few ulps of it.
+const NORM_TOLERANCE: f64 = 1e-9;
+
+/// The first weight vector of `r` (baseline, best, evaluations) that is not unit length
+/// (the tuner writes each as `w / |w|`), as `(field, problem)`.
+fn unnormalized(r: &SearchResult) -> Option<(String, String)> {
+    let fields = std::iter::once(("baseline.weights".to_owned(), &r.baseline.weights))
+        .chain(
+            r.best
+                .iter()
+                .map(|b| ("best.weights".to_owned(), &b.weights)),
+        )
+        .chain(
+            r.evaluations
+                .iter()
+                .enumerate()
+                .map(|(i, e)| (format!("evaluations[{i}].weights"), &e.weights)),
+        );
+    for (field, w) in fields {
+        let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm.is_nan() || (norm - 1.0).abs() > NORM_TOLERANCE {
+            return Some((
+                field,
+                format!(
+                    "not normalized: |w| = {norm:e}, not 1 (a result file's weights are \
+                     w / |w|, as the tuner normalizes them: ocd_mpc.normalize)"
+                ),
+            ));
+        }
+    }
+    None
 }
 
 /// `<out>.checkpoint`, the checkpoint of a result file.
@@ -1574,5 +1943,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(checkpoint_path, m)?)?;
     m.add_function(wrap_pyfunction!(check_out, m)?)?;
     m.add_function(wrap_pyfunction!(version, m)?)?;
+    m.add("MAX_DIMENSION", MAX_DIMENSION)?;
+    m.add("MAX_BATCH", MAX_BATCH)?;
+    m.add("MAX_VALUES", MAX_VALUES)?;
+    m.add("MAX_STARTS", MAX_STARTS)?;
     Ok(())
 }

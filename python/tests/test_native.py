@@ -60,12 +60,13 @@ def test_errors_carry_the_command_lines_messages(tuner, tmp_path):
     "bad, words",
     [
         (np.ones((2, 3)), "3 values for 7 features"),
-        ([[math.nan] * 7], "entry 0 is NaN, not finite"),
+        # The command lines' message (`host-sim run --weights`), naming the row.
+        ([[math.nan] * 7], r"weights\[0\]: weight 0: NaN is not a finite f32"),
         ([[0.0] * 7], "all zero"),
         (np.ones((2, 2, 7)), "3-dimensional"),
         ("x", "not an array of numbers"),
         ([[1.0, 2.0], [1.0]], "not an array of numbers"),
-        (None, "0-dimensional"),
+        (None, "not an array of numbers: Python objects"),
     ],
 )
 def test_bad_weights_raise_never_crash(bad, words):
