@@ -16,6 +16,7 @@ function, the result does not change.
 
 from __future__ import annotations
 
+import re
 from typing import Any, Callable, List, Optional, Sequence, Tuple
 
 import numpy as np
@@ -36,30 +37,79 @@ def auto_chunk(rollouts: int, workers: int) -> int:
     return max(MIN_CHUNK, per)
 
 
+#: The most workers of ``--dask local:N`` (each a process).
+MAX_LOCAL_WORKERS = 1024
+
+#: The schemes of a scheduler address that :func:`check_dask` accepts (Dask's
+#: communication backends; an address without one is ``tcp``).
+SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_dask(spec: str) -> None:
+    """Refuses a ``--dask`` value that is neither ``local:N`` (1 ≤ N ≤
+    :data:`MAX_LOCAL_WORKERS`) nor a scheduler address ``[scheme://]host:port`` (the
+    scheme one of :data:`SCHEMES`, ``tcp`` by default; the port 1 to 65535), with an
+    :class:`ocd_mpc.InputError`, before anything is started or connected to."""
+    if spec.startswith("local:"):
+        n = spec[len("local:"):]
+        if not re.fullmatch(r"[0-9]+", n) or not 1 <= int(n) <= MAX_LOCAL_WORKERS:
+            raise _native_input(
+                f"--dask {spec}: local:N needs N ≥ 1 workers (at most {MAX_LOCAL_WORKERS})"
+            )
+        return
+    scheme, sep, location = spec.partition("://")
+    if not sep:
+        scheme, location = "tcp", spec
+    bad = _native_input(
+        f"--dask {spec}: not a Dask scheduler address (tcp://host:port, e.g. "
+        "tcp://127.0.0.1:8786) nor local:N (a LocalCluster of N workers)"
+    )
+    if scheme not in SCHEMES:
+        raise bad
+    if scheme in ("inproc", "ucx"):
+        if not location:
+            raise bad
+        return
+    m = re.fullmatch(r"(\[[0-9A-Fa-f:.]+\]|[^\s/:\[\]]+):([0-9]{1,5})", location)
+    if m is None or not 1 <= int(m.group(2)) <= 65535:
+        raise bad
+
+
 def connect(spec: str, *, rayon_threads: int = 1) -> Tuple[Any, Optional[Any]]:
-    """A Dask client for ``spec``: ``local:N`` starts a :class:`distributed.LocalCluster`
-    of N worker processes (one thread each, nanny-managed; each worker's rollouts on
-    ``rayon_threads`` Rust threads), anything else is a scheduler address
-    (``tcp://host:8786``). Returns ``(client, cluster)``; the cluster is ``None`` for an
-    address."""
+    """A Dask client for ``spec`` (checked by :func:`check_dask`): ``local:N`` starts a
+    :class:`distributed.LocalCluster` of N worker processes (one thread each,
+    nanny-managed; each worker's rollouts on ``rayon_threads`` Rust threads), anything
+    else is a scheduler address (``tcp://host:8786``), connected to within Dask's
+    ``distributed.comm.timeouts.connect`` (30 s by default; the environment variable
+    ``DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT`` sets it). Returns ``(client,
+    cluster)``; the cluster is ``None`` for an address. A scheduler that cannot be
+    reached or a cluster that cannot start raises :class:`ocd_mpc.ClusterError`."""
     from distributed import Client, LocalCluster
 
+    from ._errors import ClusterError
+
+    check_dask(spec)
     if spec.startswith("local:"):
+        n = int(spec[len("local:"):])
         try:
-            n = int(spec[len("local:"):])
-        except ValueError:
-            n = 0
-        if n < 1:
-            raise _native_input(f"--dask {spec}: local:N needs N ≥ 1 workers")
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=None,
-            env={"RAYON_NUM_THREADS": str(rayon_threads)},
-        )
-        return Client(cluster), cluster
-    return Client(spec), None
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                env={"RAYON_NUM_THREADS": str(rayon_threads)},
+            )
+        except (OSError, RuntimeError, TimeoutError) as e:
+            raise ClusterError(f"--dask {spec}: the LocalCluster did not start: {e}") from None
+        try:
+            return Client(cluster), cluster
+        except (OSError, RuntimeError, TimeoutError) as e:
+            cluster.close()
+            raise ClusterError(f"--dask {spec}: cannot connect to the LocalCluster: {e}") from None
+    try:
+        return Client(spec), None
+    except (OSError, TimeoutError, ValueError, TypeError) as e:
+        raise ClusterError(f"--dask {spec}: cannot connect to the Dask scheduler: {e}") from None
 
 
 def _native_input(msg: str) -> Exception:

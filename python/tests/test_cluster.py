@@ -137,7 +137,8 @@ def test_a_killed_client_resumes_from_its_checkpoint(expected, tuner, tmp_path, 
 
 def test_bad_arguments_are_refused_before_the_cluster(tmp_path):
     code, _, err = finish(py_search("--dask", "local:2", "--out", tmp_path, "--scenario", "replanning"))
-    assert code == 2 and "is a directory" in err
+    # An --out refused is a failure (exit 1), as `tuner search` has it.
+    assert code == 1 and "is a directory" in err
     code, _, err = finish(py_search("--dask", "local:2", "--out", tmp_path / "r.json", "--scenario", "nope"))
     assert code == 1 and err.startswith("error: scenario: no scenario `nope`")
     (tmp_path / "r.json.checkpoint").write_text("x")
