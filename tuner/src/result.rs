@@ -126,12 +126,54 @@ pub struct TrajectoryPoint {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Provenance {
-    /// The tuner's version.
+    /// The tuner's version: 1 to 64 characters of ASCII letters, digits, `.`, `-` and
+    /// `+`, starting with a digit (a semantic version, as Cargo writes it). Checked when
+    /// read, because it reaches the comments of baked files.
+    #[serde(deserialize_with = "crate_version")]
     pub crate_version: String,
-    /// The git commit the tuner was built from, when known.
+    /// The git commit the tuner was built from, when known: 40 lowercase hexadecimal
+    /// digits. Checked when read, because it reaches the comments of baked files.
+    #[serde(default, deserialize_with = "git_commit")]
     pub git_commit: Option<String>,
     /// The search seed.
     pub seed: u64,
+}
+
+/// Whether `v` is a crate version as a result file may carry it (see
+/// [`Provenance::crate_version`]).
+pub fn valid_crate_version(v: &str) -> bool {
+    (1..=64).contains(&v.len())
+        && v.starts_with(|c: char| c.is_ascii_digit())
+        && v.chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '.' | '-' | '+'))
+}
+
+/// Whether `c` is a git commit as a result file may carry it (see
+/// [`Provenance::git_commit`]).
+pub fn valid_git_commit(c: &str) -> bool {
+    c.len() == 40 && c.chars().all(|c| matches!(c, '0'..='9' | 'a'..='f'))
+}
+
+fn crate_version<'de, D: serde::Deserializer<'de>>(d: D) -> Result<String, D::Error> {
+    let v = String::deserialize(d)?;
+    if valid_crate_version(&v) {
+        Ok(v)
+    } else {
+        Err(serde::de::Error::custom(format!(
+            "{v:?} is not a crate version (1 to 64 ASCII letters, digits, `.`, `-` and `+`, \
+             starting with a digit)"
+        )))
+    }
+}
+
+fn git_commit<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Option<String>, D::Error> {
+    let c = Option::<String>::deserialize(d)?;
+    match c {
+        Some(c) if !valid_git_commit(&c) => Err(serde::de::Error::custom(format!(
+            "{c:?} is not a git commit (40 lowercase hexadecimal digits)"
+        ))),
+        c => Ok(c),
+    }
 }
 
 impl Provenance {
