@@ -3,6 +3,8 @@
 //! atomic writes of whole files ([`write_atomically`]: a temporary file beside the
 //! target, synced, then renamed over it).
 
+pub use host_sim::output::{check_not_input, check_output, same_file};
+
 use crate::kill::kill_point;
 use crate::settings::Error;
 use std::path::{Path, PathBuf};
@@ -78,21 +80,86 @@ impl Drop for OutputLock {
     }
 }
 
-/// Writes `text` to `path` atomically: to a temporary file beside it, flushed to disk,
-/// then renamed over `path`.
+/// `path` with `.tmp` appended: the temporary file [`write_atomically`] writes through.
+pub fn temp_path(path: &Path) -> PathBuf {
+    let mut s = path.as_os_str().to_owned();
+    s.push(".tmp");
+    PathBuf::from(s)
+}
+
+/// How many leading bytes identify a file the program writes (a result's `{` and its
+/// `"format"` line, a journal's `ocd-mpc tuner journal v2 fnv1a64`, a report's title).
+pub const SIGNATURE_BYTES: usize = 32;
+
+/// Whether the file `tmp` is an interrupted write of a file that starts like `text`:
+/// a regular file (not a link) whose first bytes, up to [`SIGNATURE_BYTES`], are the
+/// first bytes of `text` (an empty file too: killed between creating and writing it).
+/// A file of the user's at a temporary path (`notes` in `r.json.tmp`) is not.
+pub fn is_interrupted_write(tmp: &Path, text: &[u8]) -> bool {
+    use std::io::Read as _;
+    let Ok(m) = std::fs::symlink_metadata(tmp) else {
+        return false;
+    };
+    if !m.is_file() {
+        return false;
+    }
+    let mut head = Vec::new();
+    let read = std::fs::File::open(tmp)
+        .and_then(|f| f.take(SIGNATURE_BYTES as u64).read_to_end(&mut head));
+    read.is_ok() && text.starts_with(&head)
+}
+
+/// Clears the way for the temporary file `tmp` of a write of `text`: absent is fine; an
+/// interrupted write of the program's ([`is_interrupted_write`]) is removed; anything
+/// else is not the program's and is refused, never deleted.
+fn clear_temp(tmp: &Path, text: &[u8]) -> Result<(), String> {
+    if tmp.symlink_metadata().is_err() {
+        return Ok(());
+    }
+    if is_interrupted_write(tmp, text) {
+        return std::fs::remove_file(tmp).map_err(|e| format!("{}: {e}", tmp.display()));
+    }
+    Err(format!(
+        "{}: exists and is not an interrupted write of this output (it is left alone): \
+         move it away, or give another output path",
+        tmp.display()
+    ))
+}
+
+/// Writes `text` to `path` atomically: to the temporary file `<path>.tmp` (created new,
+/// so a file the program did not make is never overwritten or removed: an existing
+/// `<path>.tmp` is removed only if it is an interrupted write of the program's,
+/// [`is_interrupted_write`], and refused otherwise), flushed to disk, then renamed over
+/// `path`. `path` must be a regular
+/// file or absent ([`check_output`]).
 pub fn write_atomically(path: &Path, text: &str) -> Result<(), Error> {
     use std::io::Write as _;
-    let mut tmp = path.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
+    let refuse = |m: String| Error::Io(path.to_owned(), std::io::Error::other(m));
+    check_output("output", path).map_err(refuse)?;
+    let tmp = temp_path(path);
+    clear_temp(&tmp, text.as_bytes()).map_err(refuse)?;
     let io = |e| Error::Io(path.to_owned(), e);
-    {
-        let mut f = std::fs::File::create(&tmp).map_err(io)?;
+    let written = (|| {
+        let mut f = std::fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
         let (first, second) = text.as_bytes().split_at(text.len() / 2);
-        f.write_all(first).map_err(io)?;
+        f.write_all(first)?;
         kill_point(&|| format!("halfway through writing {}", path.display()));
-        f.write_all(second).map_err(io)?;
-        f.sync_all().map_err(io)?;
+        f.write_all(second)?;
+        f.sync_all()
+    })();
+    if let Err(e) = written {
+        // Ours: created new above (an `AlreadyExists` here means another writer raced
+        // us, and its file is left alone).
+        if e.kind() != std::io::ErrorKind::AlreadyExists {
+            let _ = std::fs::remove_file(&tmp);
+        }
+        return Err(io(e));
     }
-    std::fs::rename(&tmp, path).map_err(io)
+    std::fs::rename(&tmp, path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        io(e)
+    })
 }

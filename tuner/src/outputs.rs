@@ -77,7 +77,11 @@ pub fn prepare_dir(dir: &Path, command: &str, marker: &str) -> Result<(), String
     if dir.exists() && !dir.is_dir() {
         return Err(format!("--out {show}: not a folder"));
     }
-    if dir.is_dir() && !dir.join(marker).is_file() {
+    // The marker is written, so it is an output: never a link (the marker text would
+    // overwrite the file it points to), a folder or a device.
+    let marker_path = dir.join(marker);
+    crate::output_file::check_output(&format!("--out {show}: the marker"), &marker_path)?;
+    if dir.is_dir() && !marker_path.is_file() {
         let mut entries =
             std::fs::read_dir(dir).map_err(|e| format!("--out {show}: cannot read: {e}"))?;
         if entries.next().is_some() {
@@ -94,6 +98,6 @@ pub fn prepare_dir(dir: &Path, command: &str, marker: &str) -> Result<(), String
          `{command}` may write here again;\nthe tuner refuses to write its output into a \
          folder with files and without this marker.\n"
     );
-    std::fs::write(dir.join(marker), text)
+    crate::output_file::write_atomically(&marker_path, &text)
         .map_err(|e| format!("--out {show}: cannot write {marker}: {e}"))
 }

@@ -46,7 +46,9 @@ pub use crate::fnv::fnv1a64;
 pub use crate::held_out::MAX_HELD_OUT;
 pub use crate::journal::{checkpoint_path, JOURNAL_FORMAT};
 pub use crate::kill::{kill_point, KILL_AT_VAR};
-pub use crate::output_file::{lock_path, write_atomically, OutputLock};
+pub use crate::output_file::{
+    check_not_input, check_output, lock_path, same_file, write_atomically, OutputLock,
+};
 pub use crate::problem::{normalize, start_seed, Problem, DIVERGED_FITNESS};
 pub use crate::settings::{Error, Method, Settings};
 
