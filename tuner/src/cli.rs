@@ -495,6 +495,7 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 host_sim::stderrln!("warning: {warning}");
             }
             let (rust, header) = crate::bake::outputs(&baked, rust.as_deref(), header.as_deref())?;
+            crate::bake::check_outputs(&results, &rust, &header)?;
             crate::bake::write(&baked, &rust, &header)?;
             for b in &baked {
                 print_out(&format!(
@@ -569,10 +570,12 @@ fn settings(registry: &Registry, args: &SearchArgs) -> Result<(Settings, Problem
     Ok((s, problem))
 }
 
-/// Refuses an `--out` the result cannot be written to, before the search: a
-/// directory, a path in a missing or unwritable folder (tried by creating and removing
-/// the temporary file `<out>.tmp` the result is written through). The Python package's
-/// search checks its `--out` with it too.
+/// Refuses an `--out` the result cannot be written to, before the search: anything but
+/// a regular file or nothing ([`crate::output_file::check_output`]: a directory, a
+/// device, a FIFO, a symbolic link), a path in a missing or unwritable folder (tried by
+/// creating, and removing, a probe file of this process's own beside it: a file the
+/// tuner did not create is never removed). The Python package's search checks its
+/// `--out` with it too.
 pub fn check_out(out: &Path) -> Result<(), String> {
     if out.is_dir() {
         return Err(format!(
@@ -581,22 +584,41 @@ pub fn check_out(out: &Path) -> Result<(), String> {
             out.display()
         ));
     }
-    let mut tmp = out.as_os_str().to_owned();
-    tmp.push(".tmp");
-    let tmp = PathBuf::from(tmp);
-    std::fs::OpenOptions::new()
-        .write(true)
-        .create(true)
-        .truncate(false)
-        .open(&tmp)
-        .map_err(|e| {
-            format!(
-                "--out {}: cannot write {}: {e}",
+    crate::output_file::check_output("--out", out)?;
+    for derived in [checkpoint_path(out), crate::search::lock_path(out)] {
+        crate::output_file::check_output("--out", &derived)?;
+    }
+    // The temporary files the result and the checkpoint are written through: a file
+    // there that the tuner did not write is refused now, not after the search.
+    let result_head = format!("{{\n  \"format\": \"{}\"", crate::result::FORMAT);
+    let journal_head = format!("{} fnv1a64=", crate::journal::JOURNAL_FORMAT);
+    for (tmp, head) in [
+        (crate::output_file::temp_path(out), result_head),
+        (
+            crate::output_file::temp_path(&checkpoint_path(out)),
+            journal_head,
+        ),
+    ] {
+        if tmp.symlink_metadata().is_ok()
+            && !crate::output_file::is_interrupted_write(&tmp, head.as_bytes())
+        {
+            return Err(format!(
+                "--out {}: {} exists and is not an interrupted write of the tuner's (it is \
+                 left alone): move it away, or give another --out",
                 out.display(),
                 tmp.display()
-            )
-        })?;
-    let _ = std::fs::remove_file(&tmp);
+            ));
+        }
+    }
+    let mut probe = out.as_os_str().to_owned();
+    probe.push(format!(".probe-{}", std::process::id()));
+    let probe = PathBuf::from(probe);
+    std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(&probe)
+        .map_err(|e| format!("--out {}: cannot write beside it: {e}", out.display()))?;
+    let _ = std::fs::remove_file(&probe);
     Ok(())
 }
 
@@ -617,6 +639,28 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
     }
     if let Some(plot) = &args.plot {
         check_plot(plot).map_err(CliError::Usage)?;
+        crate::output_file::check_output("--plot", plot)?;
+        if !to_stdout && (plot == &args.out || crate::output_file::same_file(plot, &args.out)) {
+            return Err(CliError::Usage(format!(
+                "--plot {}: is also --out: give the plot its own path",
+                plot.display()
+            )));
+        }
+    }
+    // A scenario given as a file is an input: no output may replace it.
+    let scenario_file = Path::new(&args.scenario);
+    if scenario_file.is_file() {
+        if !to_stdout {
+            crate::output_file::check_not_input("--out", &args.out, &[scenario_file])?;
+            crate::output_file::check_not_input(
+                "--out",
+                &checkpoint_path(&args.out),
+                &[scenario_file],
+            )?;
+        }
+        if let Some(plot) = &args.plot {
+            crate::output_file::check_not_input("--plot", plot, &[scenario_file])?;
+        }
     }
     if let Some(t) = args.time {
         if !(t.is_finite() && t > 0.0 && t <= 1e7) {
@@ -721,6 +765,16 @@ fn search(registry: &Registry, args: SearchArgs) -> Result<(), CliError> {
         .run(Some(&checkpoint), &mut progress)
         .map_err(|e| e.to_string())?;
     progress.0.finish_and_clear();
+    if args.resume {
+        // A journal anyone can edit (and re-checksum) reports nothing unchecked.
+        crate::verify::rolled_out(&held_out, &result, &[]).map_err(|e| {
+            format!(
+                "--resume: the checkpoint {} does not hold: {e}; it is kept: start afresh \
+                 with --force",
+                checkpoint.display()
+            )
+        })?;
+    }
     if args.validate > 0 {
         result.validation = Some(
             crate::search::validate(&held_out, &result, args.validate)

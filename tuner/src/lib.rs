@@ -38,3 +38,4 @@ pub mod stats;
 pub mod study;
 pub mod time_study;
 pub mod value;
+pub mod verify;
