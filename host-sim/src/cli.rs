@@ -182,6 +182,23 @@ pub fn check_output_path(flag: &str, path: &Path) -> Result<(), CliError> {
             folder.display()
         )));
     }
+    crate::output::check_output(flag, path).map_err(CliError::Failure)
+}
+
+/// Refuses, before any work, an output that is one of the command's input files (a
+/// scenario file, a result file): writing it would replace what the command reads.
+fn check_outputs_not_inputs(outputs: &[(&str, &str)], inputs: &[&str]) -> Result<(), CliError> {
+    let inputs: Vec<&Path> = inputs
+        .iter()
+        .map(Path::new)
+        .filter(|p| p.is_file())
+        .collect();
+    for (flag, out) in outputs {
+        if *out != "-" {
+            crate::output::check_not_input(flag, Path::new(out), &inputs)
+                .map_err(CliError::Failure)?;
+        }
+    }
     Ok(())
 }
 
@@ -279,6 +296,12 @@ pub fn main(registry: Registry) -> ExitCode {
     exit_code(execute(&registry, cli))
 }
 
+/// What `list` says of the built-in scenarios (on standard error, so that the table
+/// stays data).
+const BUILTIN_NOTE: &str = "note: built-in scenarios are compiled into this program: an \
+    edit of their .toml files in the source tree shows only after a rebuild. To run an \
+    edited copy, `show` it into a file and give the file's path: --scenario my.toml";
+
 fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
     match cli.command {
         Command::List => {
@@ -286,11 +309,22 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
                 let s = registry.load(name).map_err(|e| e.to_string())?;
                 print_out(&format!("{name:16} {:8} {}\n", s.plant(), s.description()))?;
             }
+            crate::stderrln!("{BUILTIN_NOTE}");
             Ok(())
         }
         Command::Show { scenario } => {
             let s = registry.load(&scenario).map_err(|e| e.to_string())?;
-            Ok(print_out(&s.to_toml())?)
+            print_out(&s.to_toml())?;
+            if registry.builtin_names().contains(&scenario.as_str()) {
+                crate::stderrln!(
+                    "note: `{scenario}` is built in: this is the copy compiled into {}; an \
+                     edit of its .toml in the source tree shows only after a rebuild. To \
+                     change it, save this text to a file and give its path: --scenario \
+                     my-{scenario}.toml",
+                    program_name()
+                );
+            }
+            Ok(())
         }
         Command::Run(args) => {
             // Every argument is checked before the first rollout.
@@ -300,6 +334,16 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             if let Some(j) = args.json.as_deref().filter(|j| *j != "-") {
                 check_output_path("--json", Path::new(j))?;
             }
+            let mut outputs = Vec::new();
+            if let Some(p) = args.plot.as_deref().and_then(Path::to_str) {
+                outputs.push(("--plot", p));
+            }
+            if let Some(j) = args.json.as_deref() {
+                outputs.push(("--json", j));
+            }
+            let mut inputs = vec![args.weights.as_str()];
+            inputs.extend(args.scenario.as_deref());
+            check_outputs_not_inputs(&outputs, &inputs)?;
             let task = run_scenario(registry, &args)?;
             let plan = run_plan(task.as_ref(), &args)?;
             match task.car() {
@@ -311,6 +355,10 @@ fn execute(registry: &Registry, cli: Cli) -> Result<(), CliError> {
             if args.out != "-" {
                 check_output_path("--out", Path::new(&args.out))?;
             }
+            check_outputs_not_inputs(
+                &[("--out", args.out.as_str())],
+                &[args.scenario.as_str(), args.weights.as_str()],
+            )?;
             let task = registry.load(&args.scenario).map_err(|e| e.to_string())?;
             Ok(match task.car() {
                 Some(sc) => trace_command(sc, args),
@@ -344,6 +392,21 @@ fn run_scenario(registry: &Registry, args: &RunArgs) -> Result<Arc<dyn Task>, Cl
             )?;
             for w in &found.warnings {
                 crate::stderrln!("warning: {w}");
+            }
+            // A scenario named on the command line that is not the embedded copy's
+            // content (a built-in edited since, another file of that name) is said, not
+            // silently replaced.
+            if let (Some(s), Some(_)) = (&args.scenario, &embedded) {
+                if let Ok(given) = registry.load(s) {
+                    if given.to_toml() != found.task.to_toml() {
+                        crate::stderrln!(
+                            "warning: --scenario {s} differs from the copy embedded in {}: \
+                             using the embedded copy (the result was tuned on it; give the \
+                             weights as a list to run them on {s} as it is now)",
+                            path.display()
+                        );
+                    }
+                }
             }
             return Ok(found.task);
         }
@@ -479,9 +542,10 @@ fn run_notes(
     plan: &RunPlan,
     cost: f64,
     true_cost: Option<f64>,
-) -> Result<String, CliError> {
+) -> Result<(String, Option<String>), CliError> {
     use std::fmt::Write as _;
     let mut out = String::new();
+    let mut failure = None;
     if let Some(t) = true_cost {
         let _ = writeln!(
             out,
@@ -522,6 +586,14 @@ fn run_notes(
                 r.math.name()
             )
         } else {
+            // Same weights, starts and math: the result does not hold (edited, or from
+            // another build of the plant). The numbers are printed, then the run fails.
+            failure = Some(format!(
+                "{}: its best fitness {} is not reproduced: its weights roll out to {fitness} \
+                 on its {n} start(s) in the same math (an edited result, or one from another \
+                 build of the plant)",
+                args.weights, r.fitness
+            ));
             "differs".to_owned()
         };
         let _ = writeln!(
@@ -530,7 +602,7 @@ fn run_notes(
         );
         let _ = writeln!(out, "the result's best fitness: {} ({verdict})", r.fitness);
     }
-    Ok(out)
+    Ok((out, failure))
 }
 
 /// Where `run`'s words go: standard error when standard output carries the JSON,
@@ -600,13 +672,14 @@ fn run_task(task: &dyn Task, args: &RunArgs, plan: &RunPlan) -> Result<(), CliEr
     };
     let mut text = String::new();
     task_summary(task, &rollout, &plan.weights_name, &mut text);
-    text += &run_notes(
+    let (notes, failure) = run_notes(
         task,
         args,
         plan,
         rollout.true_cost,
         baseline.as_ref().map(|b| b.true_cost),
     )?;
+    text += &notes;
     let say = sayer(args);
     say(text)?;
     if let Some(path) = &args.plot {
@@ -620,7 +693,7 @@ fn run_task(task: &dyn Task, args: &RunArgs, plan: &RunPlan) -> Result<(), CliEr
     if let Some(path) = &args.json {
         write_json(&rollout, path, |line| say(line + "\n"))?;
     }
-    Ok(())
+    failure.map_or(Ok(()), |f| Err(CliError::Failure(f)))
 }
 
 /// The terminal summary of a generic rollout.
@@ -787,13 +860,14 @@ fn run_command(
         None
     };
     let mut text = summary(scenario, &rollout, &plan.weights_name);
-    text += &run_notes(
+    let (notes, failure) = run_notes(
         task,
         args,
         plan,
         rollout.true_cost,
         baseline.as_ref().map(|b| b.true_cost),
     )?;
+    text += &notes;
     // With `--json -` standard output carries the JSON alone; words go to stderr.
     let say = sayer(args);
     say(text)?;
@@ -819,7 +893,7 @@ fn run_command(
     if let Some(path) = &args.json {
         write_json(&rollout, path, |line| say(line + "\n"))?;
     }
-    Ok(())
+    failure.map_or(Ok(()), |f| Err(CliError::Failure(f)))
 }
 
 /// Writes a rollout as JSON to `path` (`-`: standard output, the JSON alone) and says

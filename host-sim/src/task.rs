@@ -73,6 +73,37 @@ impl<'a> TaskRun<'a> {
     }
 }
 
+/// What a rollout's costs sum, in words, as the JSON carries it (`cost_convention`).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct CostConvention {
+    /// What `true_cost` and each step's `cost` are.
+    pub true_cost: &'static str,
+    /// What `true_cost_raw_before` and each step's `cost_raw_before` are (absent where
+    /// the JSON has none).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_cost_raw_before: Option<&'static str>,
+}
+
+/// The cost convention of a generic plant's rollout (this tool's, and the usual one).
+pub const GENERIC_COST_CONVENTION: CostConvention = CostConvention {
+    true_cost: "sum over steps t = 0..T-1 of w . phi(x[t+1], u[t]): the true weights \
+                normalized to unit length, times the features of the state after each step \
+                with that step's control",
+    true_cost_raw_before: Some(
+        "sum over steps t = 0..T-1 of w_raw . phi(x[t], u[t]): the true weights as the \
+         scenario file writes them, times the features of the state before each step with \
+         that step's control (the usual convention, e.g. gymnasium's)",
+    ),
+};
+
+/// The cost convention of the car's rollouts.
+pub const CAR_COST_CONVENTION: CostConvention = CostConvention {
+    true_cost: "sum over steps t = 0..T-1 of w . phi(x[t]): the true weights normalized to \
+                unit length, times the features of the robot's state before each step, with \
+                the other cars where they are at t (the car's features have no control term)",
+    true_cost_raw_before: None,
+};
+
 /// One step of a recorded generic rollout.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct TaskStep {
@@ -82,8 +113,20 @@ pub struct TaskStep {
     pub state: Vec<f32>,
     /// The control applied.
     pub control: Vec<f32>,
-    /// The true stage cost of the step.
+    /// The true stage cost of the step, in this tool's convention
+    /// ([`GENERIC_COST_CONVENTION`]): the normalized true weights · the features of the
+    /// state after the step (`next_state`) with the step's control.
     pub cost: f32,
+    /// The state after the step, `x_{t+1}`: the state `cost` is of (`None` for the
+    /// car, whose `cost` is of `state`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub next_state: Option<Vec<f32>>,
+    /// The usual convention's stage cost, for comparing with other simulators (e.g.
+    /// gymnasium's): the scenario's true weights as written (not normalized) · the
+    /// features of the state before the step (`state`) with the step's control (`None`
+    /// for the car).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub cost_raw_before: Option<f64>,
     /// The feature values of the step, in feature order.
     pub features: Vec<f32>,
     /// The planner's predicted states `x_1 .. x_K` for its chosen plan.
@@ -107,6 +150,10 @@ pub struct TaskOutcome {
     pub probability: f64,
     /// The sum of the true cost over the steps.
     pub true_cost: f64,
+    /// The sum of the steps' `cost_raw_before` (the usual convention; `None` for the
+    /// car's outcomes, whose cost has no control term and is of the state before).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub true_cost_raw_before: Option<f64>,
     /// Steps at which the planner refused.
     pub faults: usize,
     /// Every step (empty unless recorded).
@@ -134,6 +181,10 @@ pub struct TaskRollout {
     pub control_names: Vec<String>,
     /// The rollout's true cost (the probability-weighted mean over the outcomes).
     pub true_cost: f64,
+    /// What `true_cost` (and each step's `cost`) sums, and the usual convention beside
+    /// it, in words: [`GENERIC_COST_CONVENTION`] for a generic plant, the car's own
+    /// for the car.
+    pub cost_convention: CostConvention,
     /// One entry per outcome.
     pub outcomes: Vec<TaskOutcome>,
     /// Wall time spent in the planner (not serialized).
@@ -319,6 +370,11 @@ pub struct PlannerFile {
     /// `learning_rate` is the largest control change of the first trial step.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method: Option<String>,
+    /// The bound on a rollout's planner work
+    /// ([`crate::scenario::planner_work`]: steps × starts × iterations × horizon) this
+    /// scenario allows, above [`crate::scenario::DEFAULT_MAX_WORK`] (absent: that bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_work: Option<u64>,
 }
 
 impl PlannerFile {
@@ -455,9 +511,8 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
                 format!("expected {:?}, got {:?}", S::PLANT, self.plant_name),
             ));
         }
-        if self.name.is_empty() || self.name.len() > 64 {
-            return Err(FieldError::new("name", "must be 1 to 64 characters"));
-        }
+        crate::scenario::check_name("scenario", &self.name)
+            .map_err(|e| FieldError::new("name", e))?;
         if self.steps == 0 || self.steps > 100_000 {
             return Err(FieldError::new(
                 "steps",
@@ -472,8 +527,8 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
                     format!("no such feature (the features: {})", S::FEATURES.join(", ")),
                 ));
             }
-            finite_in(&field, *w, 0.0, 1e6)?;
             crate::scenario::f32_weight(*w).map_err(|e| FieldError::new(&field, e))?;
+            finite_in(&field, *w, 0.0, 1e6)?;
         }
         if self.true_weights().iter().all(|w| *w == 0.0) {
             return Err(FieldError::new(
@@ -489,6 +544,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
                 ));
             };
             let field = format!("start.{name}");
+            d.check_uniform(&field)?;
             finite_in(&format!("{field}.mean"), d.mean, -1e6, 1e6)?;
             finite_in(&format!("{field}.std"), d.std, 0.0, 1e6)?;
             if d.min.is_nan() || d.max.is_nan() || d.min > d.mean || d.max < d.mean {
@@ -543,6 +599,25 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
             for (j, x) in u.iter().enumerate() {
                 finite_in(&format!("planner.inits.{i}.{j}"), *x, -1e6, 1e6)?;
                 f32_finite(&format!("planner.inits.{i}.{j}"), *x)?;
+            }
+        }
+        crate::scenario::check_work(
+            self.steps,
+            p.inits.len() + usize::from(p.warm_start),
+            p.iterations,
+            p.horizon,
+            p.max_work,
+        )?;
+        // Every constant of the plant as the controller's f32 holds it: finite, and 0 or
+        // a normal f32 (the plant's own checks come after).
+        if let Ok(params) = crate::params::flat_params(&self.plant) {
+            for (name, x) in params {
+                let field = format!("params.{name}");
+                if !x.is_finite() {
+                    return Err(FieldError::new(&field, format!("must be finite, got {x}")));
+                }
+                f32_finite(&field, x)?;
+                crate::scenario::f32_useful(&field, x)?;
             }
         }
         if let Some(s) = &self.search {
@@ -628,6 +703,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
             .iter()
             .map(|n| {
                 self.start.get(*n).copied().unwrap_or(Dist {
+                    uniform: false,
                     mean: 0.0,
                     std: 0.0,
                     min: f64::NEG_INFINITY,
@@ -694,6 +770,8 @@ where
     })?;
     let mut stage = [C::STAGE];
     let mut total = 0.0f64;
+    let true_raw = file.true_weights_for(features);
+    let mut total_raw = 0.0f64;
     let mut faults = 0;
     let mut steps = Vec::new();
     let mut planner_time = Duration::ZERO;
@@ -719,6 +797,13 @@ where
         let [st] = &stage;
         let phi = cost.values::<Libm>(&params, st, &next, &u);
         let c = true_w.dot(&phi);
+        let before = cost.values::<Libm>(&params, st, &x, &u);
+        let c_raw: f64 = true_raw
+            .iter()
+            .zip(before.entries())
+            .map(|(w, f)| w * f64::from(f))
+            .sum();
+        total_raw += c_raw;
         if !c.is_finite() {
             return Err(RunError::Diverged(format!(
                 "the true cost of step {t} is {c} (state {:?})",
@@ -732,6 +817,8 @@ where
                 state: x.entries().collect(),
                 control: u.entries().collect(),
                 cost: c,
+                next_state: Some(next.entries().collect()),
+                cost_raw_before: Some(c_raw),
                 features: phi.entries().collect(),
                 predicted: planner
                     .predicted_states(&x)
@@ -754,10 +841,12 @@ where
         state_names: states.iter().map(|s| s.to_string()).collect(),
         control_names: controls.iter().map(|s| s.to_string()).collect(),
         true_cost: total,
+        cost_convention: GENERIC_COST_CONVENTION,
         outcomes: vec![TaskOutcome {
             name: "only".into(),
             probability: 1.0,
             true_cost: total,
+            true_cost_raw_before: Some(total_raw),
             faults,
             steps,
         }],
@@ -808,7 +897,7 @@ impl<S: PlantSpec> Task for PlantTask<S> {
         self.file
             .dists::<S>()
             .iter()
-            .map(|d| rng.truncated_normal(d.mean, d.std, d.min, d.max) as f32)
+            .map(|d| d.sample(&mut rng) as f32)
             .collect()
     }
     fn search_defaults(&self) -> SearchDefaults {

@@ -66,6 +66,7 @@ impl Task for Cheap {
             state_names: Vec::new(),
             control_names: Vec::new(),
             true_cost: cost,
+            cost_convention: host_sim::task::GENERIC_COST_CONVENTION,
             outcomes: Vec::new(),
             planner_time: Duration::ZERO,
             planner_steps: 0,

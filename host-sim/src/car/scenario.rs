@@ -75,10 +75,16 @@ impl fmt::Display for Error {
 impl std::error::Error for Error {}
 
 /// One start-state component: a normal with mean `mean` and standard deviation `std`
-/// truncated to `[min, max]` (a fixed value when `std` is 0).
+/// truncated to `[min, max]` (a fixed value when `std` is 0), or with `uniform = true`
+/// uniform on `[min, max]` (both finite, `min < max`, no `std`; `mean` is then only the
+/// nominal start, e.g. `{ uniform = true, min = -3.14159, max = 3.14159, mean = 0.0 }`
+/// for an angle anywhere on the circle).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Dist {
+    /// Uniform on `[min, max]` instead of the truncated normal.
+    #[serde(default, skip_serializing_if = "is_false")]
+    pub uniform: bool,
     /// Mean (the nominal start).
     pub mean: f64,
     /// Standard deviation (0: always the mean).
@@ -90,6 +96,45 @@ pub struct Dist {
     /// Upper truncation bound (default: none).
     #[serde(default = "pos_inf", skip_serializing_if = "is_pos_inf")]
     pub max: f64,
+}
+
+fn is_false(b: &bool) -> bool {
+    !*b
+}
+
+impl Dist {
+    /// One value drawn from the distribution.
+    pub fn sample(&self, rng: &mut crate::rng::Rng) -> f64 {
+        if self.uniform {
+            rng.uniform_in(self.min, self.max)
+        } else {
+            rng.truncated_normal(self.mean, self.std, self.min, self.max)
+        }
+    }
+
+    /// The checks of a uniform component (`uniform = true`): finite `min < max` and no
+    /// `std`. Nothing for a normal one.
+    pub fn check_uniform(&self, field: &str) -> Result<(), Error> {
+        if !self.uniform {
+            return Ok(());
+        }
+        if !(self.min.is_finite() && self.max.is_finite() && self.min < self.max) {
+            return Err(Error::new(
+                field,
+                format!(
+                    "a uniform distribution needs finite min < max, got min {} and max {}",
+                    self.min, self.max
+                ),
+            ));
+        }
+        if self.std != 0.0 {
+            return Err(Error::new(
+                format!("{field}.std"),
+                "a uniform distribution has no std (it is uniform on [min, max])",
+            ));
+        }
+        Ok(())
+    }
 }
 
 fn neg_inf() -> f64 {
@@ -127,8 +172,7 @@ impl StartDist {
 
     /// A start drawn from the distribution (components in the order `px, py, v, h`).
     pub fn sample(&self, rng: &mut crate::rng::Rng) -> [f32; 4] {
-        [self.px, self.py, self.v, self.h]
-            .map(|d| rng.truncated_normal(d.mean, d.std, d.min, d.max) as f32)
+        [self.px, self.py, self.v, self.h].map(|d| d.sample(rng) as f32)
     }
 }
 
@@ -267,6 +311,10 @@ pub struct PlannerSettings {
     /// `"from-start"` (the original's quirk) or `"from-now"` (docs/model.md, "Quirks").
     #[serde(default = "default_indexing")]
     pub plan_indexing: String,
+    /// The bound on a rollout's planner work ([`planner_work`]) this scenario allows,
+    /// above [`DEFAULT_MAX_WORK`] (absent: that bound).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_work: Option<u64>,
 }
 
 fn default_collision() -> String {
@@ -483,9 +531,7 @@ impl Scenario {
 
     /// Checks every value; the first problem found is returned.
     pub fn validate(&self) -> Result<(), Error> {
-        if self.name.trim().is_empty() {
-            return Err(Error::new("name", "must not be empty"));
-        }
+        check_name("scenario", &self.name).map_err(|e| Error::new("name", e))?;
         if !(MIN_LANES..=MAX_LANES).contains(&self.lanes) {
             return Err(Error::new(
                 "lanes",
@@ -508,7 +554,8 @@ impl Scenario {
         }
         finite_in("robot.friction", self.robot.friction, 0.0, 100.0)?;
         let m = &self.model;
-        positive("model.dt", m.dt, 1.0)?;
+        // At least 0.1 ms: a step the f32 state still moves by.
+        finite_in("model.dt", m.dt, 1e-4, 1.0)?;
         // Their signs make acc_min < acc_max (Model::is_valid) always hold.
         negative("model.acc_min", m.acc_min, -100.0)?;
         positive("model.acc_max", m.acc_max, 100.0)?;
@@ -558,6 +605,13 @@ impl Scenario {
             ));
         }
         controls("planner.inits", &p.inits)?;
+        check_work(
+            self.steps,
+            p.inits.len() + usize::from(p.warm_start),
+            p.iterations,
+            p.horizon,
+            p.max_work,
+        )?;
         if !matches!(p.collision.as_str(), "max" | "expectation") {
             return Err(Error::new(
                 "planner.collision",
@@ -589,9 +643,7 @@ impl Scenario {
         }
         for (i, car) in self.cars.iter().enumerate() {
             let f = |name: &str| format!("cars[{i}].{name}");
-            if car.name.trim().is_empty() {
-                return Err(Error::new(f("name"), "must not be empty"));
-            }
+            check_name("car", &car.name).map_err(|e| Error::new(f("name"), e))?;
             for (k, x) in car.start.iter().enumerate() {
                 finite_in(&format!("cars[{i}].start[{k}]"), *x, -1e6, 1e6)?;
             }
@@ -638,9 +690,7 @@ impl Scenario {
             let mut total = 0.0;
             for (k, h) in car.hypotheses.iter().enumerate() {
                 let g = |name: &str| format!("cars[{i}].hypotheses[{k}].{name}");
-                if h.name.trim().is_empty() {
-                    return Err(Error::new(g("name"), "must not be empty"));
-                }
+                check_name("hypothesis", &h.name).map_err(|e| Error::new(g("name"), e))?;
                 finite_in(&g("probability"), h.probability, 0.0, 1.0)?;
                 if h.probability == 0.0 {
                     return Err(Error::new(g("probability"), "must be above 0"));
@@ -763,7 +813,100 @@ pub(crate) fn finite_in(field: &str, x: f64, lo: f64, hi: f64) -> Result<(), Err
     if x < lo || x > hi {
         return Err(Error::new(
             field,
-            format!("must be between {lo} and {hi}, got {x}"),
+            format!("must be between {lo} and {hi}, got {}", shown(x)),
+        ));
+    }
+    f32_useful(field, x)
+}
+
+/// A number as an error message shows it: shortest round-trip form, in exponent form
+/// when it is tiny or huge (`1e-300`, not three hundred digits).
+pub(crate) fn shown(x: f64) -> String {
+    if x != 0.0 && !(1e-4..1e16).contains(&x.abs()) {
+        format!("{x:e}")
+    } else {
+        format!("{x}")
+    }
+}
+
+/// Refuses a nonzero constant that `f32`, the controller's number type, does not
+/// represent usefully: one that rounds to 0 or to a subnormal (below
+/// `f32::MIN_POSITIVE`, 1.18e-38, in magnitude), where it would silently be 0 (a
+/// `dt = 1e-300` is a robot that never moves) or lose its precision.
+pub fn f32_useful(field: &str, x: f64) -> Result<(), Error> {
+    let y = x as f32;
+    if x != 0.0 && !y.is_normal() && y.is_finite() {
+        return Err(Error::new(
+            field,
+            format!(
+                "{x:e} becomes {y:e} in f32 (the controller's numbers): a nonzero constant \
+                 must be at least {:e} in magnitude",
+                f32::MIN_POSITIVE
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// The longest scenario (and car, hypothesis) name.
+pub const MAX_NAME: usize = 64;
+
+/// The rule for a scenario's name (and the car's cars' and hypotheses' names), checked
+/// when a scenario is loaded, for every consumer: 1 to [`MAX_NAME`] characters of ASCII
+/// letters, digits, `-`, `_` and `.`, the first a letter. Such a name is one word in a
+/// firmware trace, a file name, a constant once baked ([`trace_format::const_name`])
+/// and safe in a generated comment (no space, line break, quote, NUL or `*/`). `what`
+/// says which name it is for the error.
+pub fn check_name(what: &str, name: &str) -> Result<(), String> {
+    let ok = (1..=MAX_NAME).contains(&name.len())
+        && name.starts_with(|c: char| c.is_ascii_alphabetic())
+        && name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || matches!(c, '-' | '_' | '.'));
+    if ok {
+        Ok(())
+    } else {
+        Err(format!(
+            "{what} name {name:?}: a name is 1 to {MAX_NAME} ASCII letters, digits, `-`, `_` \
+             and `.`, starting with a letter"
+        ))
+    }
+}
+
+/// The bound on a rollout's planner work, [`planner_work`], unless the scenario raises it
+/// with `[planner] max_work`: 10^8 model steps, about 4 s of one core per rollout for
+/// the car (37 ns per model step, forward and backward).
+pub const DEFAULT_MAX_WORK: u64 = 100_000_000;
+
+/// The planner work of a rollout: steps × starts per step (initializations, plus the
+/// warm start) × iterations × horizon, in model steps (each iteration rolls the model
+/// out over the horizon and back). Saturates instead of overflowing.
+pub fn planner_work(steps: usize, starts: usize, iterations: u32, horizon: usize) -> u64 {
+    [steps, starts, iterations as usize, horizon]
+        .iter()
+        .fold(1u64, |w, x| w.saturating_mul(*x as u64))
+}
+
+/// Refuses a rollout whose [`planner_work`] is above `max_work` (the scenario's
+/// `[planner] max_work`, else [`DEFAULT_MAX_WORK`]), naming the product.
+pub fn check_work(
+    steps: usize,
+    starts: usize,
+    iterations: u32,
+    horizon: usize,
+    max_work: Option<u64>,
+) -> Result<(), Error> {
+    let work = planner_work(steps, starts, iterations, horizon);
+    let max = max_work.unwrap_or(DEFAULT_MAX_WORK);
+    if work > max {
+        return Err(Error::new(
+            "planner",
+            format!(
+                "a rollout would take steps {steps} x starts {starts} x iterations {iterations} \
+                 x horizon {horizon} = {work} model steps, above the bound of {max} (hours of \
+                 computing per rollout): lower one of them, or raise the bound with \
+                 `max_work = {work}` in [planner]"
+            ),
         ));
     }
     Ok(())
@@ -802,10 +945,10 @@ fn positive(field: &str, x: f64, hi: f64) -> Result<(), Error> {
     if x <= 0.0 || x > hi {
         return Err(Error::new(
             field,
-            format!("must be above 0 and at most {hi}, got {x}"),
+            format!("must be above 0 and at most {hi}, got {}", shown(x)),
         ));
     }
-    Ok(())
+    f32_useful(field, x)
 }
 
 /// `x` finite, below 0 and at least `lo`.
@@ -917,8 +1060,8 @@ fn weights(field: &str, w: &[f64], n: usize, lo: f64) -> Result<(), Error> {
     }
     for (i, x) in w.iter().enumerate() {
         let f = format!("{field}[{i}]");
-        finite_in(&f, *x, lo, 1e6)?;
         f32_weight(*x).map_err(|e| Error::new(&f, e))?;
+        finite_in(&f, *x, lo, 1e6)?;
     }
     if w.iter().all(|x| *x == 0.0) {
         return Err(Error::new(field, "must not all be zero"));
@@ -927,6 +1070,7 @@ fn weights(field: &str, w: &[f64], n: usize, lo: f64) -> Result<(), Error> {
 }
 
 fn dist(field: &str, d: &Dist) -> Result<(), Error> {
+    d.check_uniform(field)?;
     finite_in(&format!("{field}.mean"), d.mean, -1e6, 1e6)?;
     finite_in(&format!("{field}.std"), d.std, 0.0, 1e6)?;
     if d.min.is_nan() || d.min == f64::INFINITY {

@@ -16,6 +16,7 @@ fn car_rollout_to_task(r: Rollout) -> TaskRollout {
         state_names: car_state_names(),
         control_names: car_control_names(),
         true_cost: r.true_cost,
+        cost_convention: crate::task::CAR_COST_CONVENTION,
         outcomes: r
             .outcomes
             .into_iter()
@@ -23,6 +24,7 @@ fn car_rollout_to_task(r: Rollout) -> TaskRollout {
                 name: o.name,
                 probability: o.probability,
                 true_cost: o.true_cost,
+                true_cost_raw_before: None,
                 faults: o.faults,
                 steps: o
                     .steps
@@ -32,6 +34,8 @@ fn car_rollout_to_task(r: Rollout) -> TaskRollout {
                         state: s.robot.to_vec(),
                         control: s.control.to_vec(),
                         cost: s.cost,
+                        next_state: None,
+                        cost_raw_before: None,
                         features: s.features,
                         predicted: s.predicted.iter().map(|p| p.to_vec()).collect(),
                         fault: s.fault,
