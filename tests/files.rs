@@ -481,10 +481,11 @@ fn model_keys_at_the_papers_values_are_left_out_of_the_file_and_others_kept() {
 fn model_keys_out_of_range_or_of_the_wrong_type_get_an_error_naming_them() {
     let (_, text) = BUILTIN[0];
     let nan = f64::NAN;
-    let cases: [(&str, f64, &str); 24] = [
-        ("dt", 0.0, "must be above 0 and at most 1, got 0"),
-        ("dt", -0.1, "must be above 0 and at most 1, got -0.1"),
-        ("dt", 1.5, "must be above 0 and at most 1, got 1.5"),
+    let cases: [(&str, f64, &str); 25] = [
+        ("dt", 0.0, "must be between 0.0001 and 1, got 0"),
+        ("dt", -0.1, "must be between 0.0001 and 1, got -0.1"),
+        ("dt", 1.5, "must be between 0.0001 and 1, got 1.5"),
+        ("dt", 1e-300, "must be between 0.0001 and 1, got 1e-300"),
         ("dt", nan, "must be finite, got NaN"),
         ("dt", f64::INFINITY, "must be finite, got inf"),
         ("acc_min", 0.0, "must be below 0 and at least -100, got 0"),

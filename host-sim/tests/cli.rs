@@ -240,6 +240,36 @@ fn a_result_file_replays_its_own_starts_and_reproduces_its_fitness_bit_for_bit()
 }
 
 #[test]
+fn a_result_whose_fitness_does_not_reproduce_is_a_failure() {
+    let root = concat!(env!("CARGO_MANIFEST_DIR"), "/../results/local-opt.json");
+    let mut v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root).expect("result")).expect("JSON");
+    let best = v["best"].clone();
+    for e in v["evaluations"].as_array_mut().expect("evaluations") {
+        if *e == best {
+            e["fitness"] = 0.001.into();
+        }
+    }
+    v["best"]["fitness"] = 0.001.into();
+    let forged = temp("forged.json");
+    std::fs::write(&forged, serde_json::to_string(&v).expect("json")).expect("written");
+    let (ok, out, err) = host_sim(&["run", "--weights", forged.to_str().expect("utf-8")]);
+    assert!(!ok, "a fitness that does not reproduce fails the run");
+    assert!(out.contains("(differs)"), "the numbers are printed: {out}");
+    assert!(err.contains("is not reproduced"), "{err}");
+    // In another math the fitness is expected to differ: said, not a failure.
+    let (ok, out, err) = host_sim(&[
+        "run",
+        "--weights",
+        forged.to_str().expect("utf-8"),
+        "--math",
+        "libm",
+    ]);
+    assert!(ok, "{err}");
+    assert!(out.contains("differs: math libm"), "{out}");
+}
+
+#[test]
 fn compare_true_prints_the_true_weights_cost_and_refuses_the_true_weights() {
     let (ok, out, err) = host_sim(&[
         "run",
@@ -304,4 +334,28 @@ fn conventions_value_enums_quiet_and_version() {
     assert!(out.is_empty() && err.starts_with("error: "), "{err}");
     let (ok, out, err) = host_sim(&["run", "-q", "--scenario", "finite-horizon"]);
     assert!(ok && out.is_empty(), "{out}{err}");
+}
+
+#[test]
+fn list_and_show_say_that_built_ins_are_compiled_in_and_how_to_use_a_file() {
+    let (ok, out, err) = host_sim(&["list"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.contains("finite-horizon") && !out.contains("compiled"),
+        "{out}"
+    );
+    assert!(
+        err.contains("compiled into this program") && err.contains("--scenario"),
+        "{err}"
+    );
+    let (ok, out, err) = host_sim(&["show", "--scenario", "finite-horizon"]);
+    assert!(ok, "{err}");
+    assert!(
+        out.starts_with("name = "),
+        "the TOML alone on stdout: {out}"
+    );
+    assert!(
+        err.contains("built in") && err.contains("--scenario my-finite-horizon.toml"),
+        "{err}"
+    );
 }

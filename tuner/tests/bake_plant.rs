@@ -5,9 +5,15 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
-use tuner::bake::{generate, load, outputs, Baked};
+use tuner::bake::{generate, outputs, Baked};
 mod support;
 use support::root;
+
+/// The result files at `paths`, read and checked for baking without rolling anything
+/// out (plant `pendulum` is not one this crate can run: its layout is what is tested).
+fn load(paths: &[PathBuf]) -> Result<Vec<Baked>, String> {
+    tuner::bake::read_with_registry(&host_sim::Registry::car(), paths)
+}
 
 fn temp(name: &str) -> PathBuf {
     support::outside_dir("bake-plant", name)
@@ -284,21 +290,21 @@ fn the_bake_command_writes_a_plants_files_to_the_paths_given() {
     };
     let (rust, header) = (d.join("p.rs"), d.join("p.h"));
     let paths: Vec<String> = RESULTS.iter().map(|n| format!("{DATA}/{n}")).collect();
+    // The car's program cannot roll a pendulum out, so it cannot check the claimed best:
+    // refused, naming the way on, with or without the paths, and nothing written.
     let o = run(&["bake", &paths[0], &paths[1]]);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--rust <path>"));
     let mut args = vec!["bake", &paths[0], &paths[1], "--rust"];
     let (rs, hs) = (rust.display().to_string(), header.display().to_string());
     args.extend([rs.as_str(), "--header", hs.as_str()]);
     let o = run(&args);
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let stdout = String::from_utf8_lossy(&o.stdout);
-    assert!(stdout.contains("swing-up: SWING_UP from"), "{stdout}");
-    let (want_rust, want_header) = generate(&pendulum());
-    assert_eq!(std::fs::read_to_string(&rust).expect("module"), want_rust);
-    assert_eq!(
-        std::fs::read_to_string(&header).expect("header"),
-        want_header
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("plant pendulum, which this program does not know")
+            && err.contains("the plant's own program"),
+        "{err}"
     );
+    assert!(!rust.exists() && !header.exists());
     let _ = std::fs::remove_dir_all(&d);
 }

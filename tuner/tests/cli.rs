@@ -396,7 +396,7 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
     assert_eq!(std::fs::read(&out).expect("result"), forced);
 
     // --force also discards a checkpoint of other settings, and a directory in its
-    // place is refused like a checkpoint.
+    // place is refused before any work (it is not a file the tuner can replace).
     let o = tuner_killed_at(&strs(&args(&["--budget", "30"])), Some(3));
     assert_eq!(o.status.signal(), Some(9));
     assert!(checkpoint.exists());
@@ -406,7 +406,8 @@ fn an_existing_checkpoint_is_kept_unless_resume_or_force_is_given() {
     std::fs::create_dir(&checkpoint).expect("mkdir");
     let o = tuner_killed_at(&strs(&args(&[])), None);
     assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--force"));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("r.json.checkpoint: is a directory"), "{err}");
     let _ = std::fs::remove_dir_all(&d);
 }
 

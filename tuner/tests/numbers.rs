@@ -83,14 +83,12 @@ fn bake_refuses_names_that_would_inject_code_naming_the_rule() {
         );
         assert!(!rs.exists() && !h.exists(), "{name:?}: files written");
     }
-    // Names of the allowed alphabet bake.
+    // Names of the allowed alphabet pass the checks and give their constant (read
+    // without a rollout: the car's program cannot roll a pendulum out, so its `bake`
+    // refuses this file for that reason, after the names).
     let r = pendulum_result(&d, "ok.json", "My-scenario_2.b");
-    let (rs, h) = (d.join("ok.rs"), d.join("ok.h"));
-    let o = tuner(&["bake", s(&r), "--rust", s(&rs), "--header", s(&h)]);
-    assert!(o.status.success(), "{}", text(&o.stderr));
-    assert!(std::fs::read_to_string(&rs)
-        .expect("written")
-        .contains("MY_SCENARIO_2_B"));
+    let baked = tuner::bake::read_with_registry(&host_sim::Registry::car(), &[r]).expect("reads");
+    assert!(tuner::bake::generate(&baked).0.contains("MY_SCENARIO_2_B"));
 }
 
 #[test]
@@ -172,11 +170,11 @@ fn tmp_files(d: &Path) -> Vec<String> {
 #[test]
 fn a_bake_killed_at_every_point_leaves_both_or_neither_once_recovered() {
     let d = dir("pair");
-    let old_r = [data("pendulum-balance.json")];
-    let new_r = [
-        data("pendulum-swing-up.json"),
-        data("pendulum-balance.json"),
-    ];
+    // The car's results (a bake rolls each claimed best out again, so its plant must be
+    // one the program knows).
+    let result = |name: &str| support::root().join("results").join(name);
+    let old_r = [result("local-opt.json")];
+    let new_r = [result("finite-horizon.json"), result("local-opt.json")];
     let (rs, h) = (d.join("w.rs"), d.join("w.h"));
     // The two pairs, baked without kills (and elsewhere, for comparison).
     let pair = |results: &[PathBuf], name: &str| {
@@ -294,7 +292,7 @@ fn to_closed_pipe(args: &[&str]) -> Output {
 fn tuner_output_to_a_full_disk_is_an_error_and_a_closed_pipe_is_quiet() {
     let d = dir("stdout");
     let (rs, h) = (d.join("o.rs"), d.join("o.h"));
-    let r = data("pendulum-balance.json");
+    let r = support::root().join("results/finite-horizon.json");
     let out = d.join("r.json");
     let commands: [Vec<&str>; 2] = [
         vec!["bake", s(&r), "--rust", s(&rs), "--header", s(&h)],

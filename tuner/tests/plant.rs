@@ -262,11 +262,13 @@ fn the_plants_result_bakes_into_constants_named_by_its_features() {
     let out = d.join("reach.json");
     let r = search_with_registry(&registry(), settings(20)).expect("search");
     std::fs::write(&out, r.to_json()).expect("write");
-    let baked = tuner::bake::load(std::slice::from_ref(&out)).expect("loads");
+    // Checked as `tuner bake` checks it: its best rolls out again to its fitness.
+    let baked =
+        tuner::bake::load_with_registry(&registry(), std::slice::from_ref(&out)).expect("loads");
     let e = tuner::bake::outputs(&baked, None, None).expect_err("paths needed");
     assert!(e.contains("--rust") && e.contains("--header"), "{e}");
     let (rust, header) = (d.join("out/reach.rs"), d.join("out/reach.h"));
-    tuner::bake::bake(std::slice::from_ref(&out), &rust, &header).expect("bake");
+    tuner::bake::write(&baked, &rust, &header).expect("bake");
     let header = std::fs::read_to_string(&header).expect("header");
     for line in [
         "#define OCD_REACH_LEN 3",

@@ -200,21 +200,33 @@ fn search_records_the_held_out_check_and_bake_refuses_a_worse_result() {
         args.extend_from_slice(extra);
         tuner(&args)
     };
+    // A made-up held-out check is caught: bake runs it again.
     let o = bake(&[], &worse_path);
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
-        err.contains("--allow-worse")
+        err.contains("validation: the file says best")
             && err.contains(&format!("{}", worse.validation.as_ref().unwrap().best)),
         "{err}"
     );
     assert!(!rs.exists() && !h.exists(), "a refused bake wrote files");
     let o = bake(&["--allow-worse"], &worse_path);
-    assert!(o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("baked anyway"));
-    assert!(std::fs::read_to_string(&rs)
-        .unwrap()
-        .contains("worse: baked with --allow-worse"));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "--allow-worse does not bake a forged check"
+    );
+    // The held-out rule itself (a real worse result is the cart-pole's shipped
+    // `cartpole-swingup.json`, baked in examples/cartpole/tests/result_files.rs).
+    let read = tuner::bake::read_with_registry(
+        &host_sim::Registry::car(),
+        std::slice::from_ref(&worse_path),
+    )
+    .expect("reads");
+    let e = tuner::bake::check_validation(&read, false).expect_err("worse");
+    assert!(e.contains("--allow-worse"), "{e}");
+    let w = tuner::bake::check_validation(&read, true).expect("allowed");
+    assert!(w.iter().any(|w| w.contains("baked anyway")), "{w:?}");
 
     // Without a held-out check: baked, with a warning.
     let mut none = r.clone();

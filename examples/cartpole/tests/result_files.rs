@@ -313,3 +313,210 @@ fn a_damaged_embedded_scenario_is_an_error_naming_the_field() {
     assert!(e.contains("do not match scenario finite-horizon's"), "{e}");
     let _ = std::fs::remove_dir_all(&d);
 }
+
+#[test]
+fn a_forged_cartpole_result_is_refused_by_bake() {
+    let d = dir("forged");
+    let shipped = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/results/cartpole-swingup-budget.json"
+    );
+    let good: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shipped).expect("result")).expect("JSON");
+    let bake = |name: &str, v: &serde_json::Value| {
+        let path = d.join(format!("{name}.json"));
+        std::fs::write(&path, serde_json::to_string_pretty(v).expect("json")).expect("written");
+        let (rs, h) = (d.join(format!("{name}.rs")), d.join(format!("{name}.h")));
+        // From the workspace root, where the result's recorded scenario path is valid.
+        let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+        let r = tuner(
+            &root,
+            &["bake", s(&path), "--rust", s(&rs), "--header", s(&h)],
+        );
+        assert!(r.0 == 0 || !rs.exists(), "{name}: refused, yet written");
+        r
+    };
+    assert_eq!(bake("good", &good).0, 0, "the shipped result bakes");
+    // No embedded scenario and a 7th feature (with a weight for it).
+    let mut v = good.clone();
+    v.as_object_mut().expect("object").remove("scenario_toml");
+    v["feature_names"]
+        .as_array_mut()
+        .expect("names")
+        .push("extra".into());
+    for key in ["best", "baseline"] {
+        v[key]["weights"]
+            .as_array_mut()
+            .expect("weights")
+            .push(0.0.into());
+    }
+    for e in v["evaluations"].as_array_mut().expect("evaluations") {
+        e["weights"]
+            .as_array_mut()
+            .expect("weights")
+            .push(0.0.into());
+    }
+    let (code, _, err) = bake("extra", &v);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("do not match"), "{err}");
+    // The feature names reversed.
+    let mut v = good.clone();
+    v["feature_names"].as_array_mut().expect("names").reverse();
+    let (code, _, err) = bake("reversed", &v);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("do not match"), "{err}");
+    // A plant this program does not know.
+    let mut v = good.clone();
+    v["plant"] = "other".into();
+    let (code, _, err) = bake("other", &v);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("does not know"), "{err}");
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_named_scenario_that_differs_from_the_embedded_copy_is_warned_about() {
+    let d = dir("named-differs");
+    let (code, toml, err) = sim(&d, &["show", "--scenario", "finite-horizon"]);
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("built in"),
+        "show says it is the compiled copy: {err}"
+    );
+    let mine = d.join("mine.toml");
+    std::fs::write(&mine, toml.replacen("steps = 15", "steps = 10", 1)).expect("written");
+    let out = d.join("r.json");
+    let (code, _, err) = tuner(
+        &d,
+        &[
+            "search",
+            "--scenario",
+            s(&mine),
+            "--budget",
+            "9",
+            "--inits",
+            "1",
+            "--validate",
+            "0",
+            "--quiet",
+            "--out",
+            s(&out),
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    // Named by the built-in's name: the embedded copy (steps 10) is used, and said.
+    let (code, _, err) = sim(
+        &d,
+        &["run", "--scenario", "finite-horizon", "--weights", s(&out)],
+    );
+    assert_eq!(code, 0, "{err}");
+    assert!(
+        err.contains("--scenario finite-horizon differs from the copy embedded"),
+        "{err}"
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn the_json_names_both_cost_conventions_and_both_sums_hold() {
+    let d = dir("conventions");
+    let (code, json, err) = sim(
+        &d,
+        &[
+            "run",
+            "--scenario",
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/scenarios/cartpole-swingup-budget.toml"
+            ),
+            "--weights",
+            "true",
+            "--json",
+            "-",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("JSON");
+    let c = &v["cost_convention"];
+    assert!(
+        c["true_cost"].as_str().expect("text").contains("x[t+1]"),
+        "{c}"
+    );
+    assert!(
+        c["true_cost_raw_before"]
+            .as_str()
+            .expect("text")
+            .contains("x[t]"),
+        "{c}"
+    );
+    let o = &v["outcomes"][0];
+    let steps = o["steps"].as_array().expect("steps");
+    let sum = |key: &str| {
+        steps
+            .iter()
+            .map(|s| s[key].as_f64().expect(key))
+            .sum::<f64>()
+    };
+    let rel = |a: f64, b: f64| (a - b).abs() <= 1e-6 * b.abs().max(1.0);
+    assert!(
+        rel(sum("cost"), o["true_cost"].as_f64().expect("f")),
+        "the cost sums to true_cost"
+    );
+    assert!(
+        rel(
+            sum("cost_raw_before"),
+            o["true_cost_raw_before"].as_f64().expect("f")
+        ),
+        "cost_raw_before sums to true_cost_raw_before"
+    );
+    // Each step's next_state is the following step's state.
+    for w in steps.windows(2) {
+        assert_eq!(w[0]["next_state"], w[1]["state"]);
+    }
+    // The car's JSON says its own convention.
+    let (code, json, err) = sim(
+        &d,
+        &[
+            "run",
+            "--scenario",
+            "finite-horizon",
+            "--weights",
+            "true",
+            "--json",
+            "-",
+        ],
+    );
+    assert_eq!(code, 0, "{err}");
+    let v: serde_json::Value = serde_json::from_str(&json).expect("JSON");
+    assert!(
+        v["cost_convention"]["true_cost"]
+            .as_str()
+            .expect("text")
+            .contains("x[t])"),
+        "{}",
+        v["cost_convention"]
+    );
+    let _ = std::fs::remove_dir_all(&d);
+}
+
+#[test]
+fn a_result_worse_than_the_true_weights_held_out_needs_allow_worse() {
+    let d = dir("worse");
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("../..");
+    let shipped = "examples/cartpole/results/cartpole-swingup.json";
+    let (rs, h) = (d.join("w.rs"), d.join("w.h"));
+    let args = ["bake", shipped, "--rust", s(&rs), "--header", s(&h)];
+    let (code, _, err) = tuner(&root, &args);
+    assert_eq!(code, 1, "{err}");
+    assert!(err.contains("--allow-worse"), "{err}");
+    assert!(!rs.exists() && !h.exists());
+    let mut allowed = args.to_vec();
+    allowed.push("--allow-worse");
+    let (code, _, err) = tuner(&root, &allowed);
+    assert_eq!(code, 0, "{err}");
+    assert!(err.contains("baked anyway"), "{err}");
+    assert!(std::fs::read_to_string(&rs)
+        .expect("module")
+        .contains("worse: baked with --allow-worse"));
+    let _ = std::fs::remove_dir_all(&d);
+}

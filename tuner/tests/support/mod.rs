@@ -80,7 +80,8 @@ pub fn output_text(cmd: &mut Command) -> (ExitStatus, String, String) {
 /// named by its path as given, as the bake command names the files it was given.
 pub fn baked(paths: &[String]) -> Vec<tuner::bake::Baked> {
     let full: Vec<PathBuf> = paths.iter().map(|p| root().join(p)).collect();
-    let mut baked = tuner::bake::load(&full).expect("the committed results load");
+    let mut baked = tuner::bake::read_with_registry(&host_sim::Registry::car(), &full)
+        .expect("the committed results load");
     for (b, p) in baked.iter_mut().zip(paths) {
         b.path = p.clone();
     }
