@@ -4,8 +4,8 @@
 //! firmware traces ([`trace`], [`plant_trace`], [`params`]), charts over time
 //! ([`series`], [`chart`]), the scenario a result file was tuned on
 //! ([`result_scenario`]), a seeded random number generator whose output is fixed by this
-//! crate alone ([`rng`]), the command line ([`cli`]) and the checks of its outputs
-//! ([`output`]).
+//! crate alone ([`rng`]), the command line ([`cli`]), the checks of its outputs
+//! ([`output`]) and what a rollout's cost sums ([`conventions`]).
 //!
 //! The paper's car, one plant among others, lives in [`car`]: its driving scenarios
 //! (docs/model.md, "Scenarios") and scenario files ([`scenario`]), closed-loop rollouts
@@ -17,6 +17,7 @@
 pub mod car;
 pub mod chart;
 pub mod cli;
+pub mod conventions;
 pub mod output;
 pub mod params;
 pub mod plant_trace;

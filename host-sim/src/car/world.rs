@@ -300,8 +300,8 @@ pub struct Rollout {
     /// plain mean for equally likely outcomes).
     pub true_cost: f64,
     /// What `true_cost` and each step's `cost` sum, in words
-    /// ([`crate::task::CAR_COST_CONVENTION`]).
-    pub cost_convention: crate::task::CostConvention,
+    /// ([`crate::conventions::CAR_COST_CONVENTION`]).
+    pub cost_convention: crate::conventions::CostConvention,
     /// One entry per outcome.
     pub outcomes: Vec<Outcome>,
     /// Wall time spent in the planner (not part of the result; not serialized).
@@ -768,7 +768,7 @@ where
             .map(|i| feature_name(sc.lanes, i).to_owned())
             .collect(),
         true_cost,
-        cost_convention: crate::task::CAR_COST_CONVENTION,
+        cost_convention: crate::conventions::CAR_COST_CONVENTION,
         outcomes: results,
         planner_time,
         planner_steps,
