@@ -16,7 +16,12 @@ fn git(args: &[&str]) -> Option<String> {
 fn main() {
     // The files that move when the commit does (a worktree's HEAD is not ../.git/HEAD).
     for path in ["HEAD", "refs/heads", "packed-refs"] {
-        if let Some(p) = git(&["rev-parse", "--path-format=absolute", "--git-path", path]) {
+        // Only paths that exist: cargo reruns a build script on every build while a
+        // watched path is missing (a checkout without `packed-refs` rebuilt host-sim,
+        // the tuner and everything above them on every cargo command).
+        if let Some(p) = git(&["rev-parse", "--path-format=absolute", "--git-path", path])
+            .filter(|p| std::path::Path::new(p).exists())
+        {
             println!("cargo:rerun-if-changed={p}");
         }
     }
