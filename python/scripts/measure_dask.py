@@ -4,7 +4,7 @@ local:2`` at several chunk sizes, Dask's overhead per task, and one rollout's ti
 
     python python/scripts/measure_dask.py --tuner target/release/tuner
 
-Prints one line per measurement (the README's "Python and Dask" quotes them).
+Prints one line per measurement (docs/results.md, "Python and Dask", quotes them).
 """
 
 from __future__ import annotations
