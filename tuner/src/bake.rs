@@ -741,34 +741,17 @@ const GENERATED: [&str; 2] = [
 /// (a bake killed while writing leaves such a file; a file of the user's at that path
 /// is left alone and named).
 fn check_ours(tmp: &Path) -> Result<(), String> {
-    let show = tmp.display();
-    let refuse = || {
-        Err(format!(
-            "{show}: exists and is not a temporary file of `tuner bake` (it is left alone): \
-             move it away, or write the pair elsewhere"
-        ))
-    };
-    let m = match std::fs::symlink_metadata(tmp) {
-        Ok(m) => m,
-        Err(e) => return Err(format!("{show}: {e}")),
-    };
-    if !m.is_file() {
-        return refuse();
+    if GENERATED
+        .iter()
+        .any(|g| crate::output_file::has_signature(tmp, g.as_bytes()))
+    {
+        return Ok(());
     }
-    use std::io::Read as _;
-    let mut head = Vec::new();
-    std::fs::File::open(tmp)
-        .and_then(|f| f.take(64).read_to_end(&mut head))
-        .map_err(|e| format!("{show}: {e}"))?;
-    let ours = GENERATED.iter().any(|g| {
-        let g = g.as_bytes();
-        head.starts_with(g) || g.starts_with(&head)
-    });
-    if ours {
-        Ok(())
-    } else {
-        refuse()
-    }
+    Err(format!(
+        "{}: exists and is not a temporary file of `tuner bake` (it is left alone): move it \
+         away, or write the pair elsewhere",
+        tmp.display()
+    ))
 }
 
 /// Refuses outputs of a bake before any work: the Rust module and the header must each

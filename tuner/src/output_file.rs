@@ -91,11 +91,10 @@ pub fn temp_path(path: &Path) -> PathBuf {
 /// `"format"` line, a journal's `ocd-mpc tuner journal v2 fnv1a64`, a report's title).
 pub const SIGNATURE_BYTES: usize = 32;
 
-/// Whether the file `tmp` is an interrupted write of a file that starts like `text`:
-/// a regular file (not a link) whose first bytes, up to [`SIGNATURE_BYTES`], are the
-/// first bytes of `text` (an empty file too: killed between creating and writing it).
-/// A file of the user's at a temporary path (`notes` in `r.json.tmp`) is not.
-pub fn is_interrupted_write(tmp: &Path, text: &[u8]) -> bool {
+/// Whether `tmp` is a regular file (not a link) that starts like `signature`: its
+/// first `signature.len()` bytes are `signature`, or the whole file is a prefix of it
+/// (a write killed early, or between creating the file and writing it).
+pub fn has_signature(tmp: &Path, signature: &[u8]) -> bool {
     use std::io::Read as _;
     let Ok(m) = std::fs::symlink_metadata(tmp) else {
         return false;
@@ -105,8 +104,15 @@ pub fn is_interrupted_write(tmp: &Path, text: &[u8]) -> bool {
     }
     let mut head = Vec::new();
     let read = std::fs::File::open(tmp)
-        .and_then(|f| f.take(SIGNATURE_BYTES as u64).read_to_end(&mut head));
-    read.is_ok() && text.starts_with(&head)
+        .and_then(|f| f.take(signature.len() as u64).read_to_end(&mut head));
+    read.is_ok() && signature.starts_with(&head)
+}
+
+/// Whether the file `tmp` is an interrupted write of a file that starts like `text`
+/// ([`has_signature`] with the first [`SIGNATURE_BYTES`] of `text`). A file of the
+/// user's at a temporary path (`notes` in `r.json.tmp`) is not.
+pub fn is_interrupted_write(tmp: &Path, text: &[u8]) -> bool {
+    has_signature(tmp, &text[..text.len().min(SIGNATURE_BYTES)])
 }
 
 /// Clears the way for the temporary file `tmp` of a write of `text`: absent is fine; an

@@ -97,7 +97,7 @@ pub fn claimed(registry: &Registry, r: &SearchResult, path: &Path) -> Result<(),
             r.scenario
         ));
     }
-    let f = rolled_out(&problem, r, std::slice::from_ref(&r.baseline.weights))
+    let f = reroll(&problem, r, std::slice::from_ref(&r.baseline.weights))
         .map_err(|e| format!("{show}: {e}"))?;
     let same = |a: f64, b: f64| a.to_bits() == b.to_bits();
     if !same(f[0], r.baseline.fitness) {
@@ -139,6 +139,12 @@ pub fn rolled_out(
     also: &[Vec<f64>],
 ) -> Result<Vec<f64>, String> {
     consistent(r)?;
+    reroll(problem, r, also)
+}
+
+/// [`rolled_out`] without [`consistent`] (which [`claimed`] runs first, before it loads
+/// anything).
+fn reroll(problem: &Problem, r: &SearchResult, also: &[Vec<f64>]) -> Result<Vec<f64>, String> {
     let Some(best) = &r.best else {
         return problem.fitness(also).map_err(|e| e.to_string());
     };
