@@ -132,8 +132,11 @@ if [ -z "${CARTPOLE_SIM:-}" ]; then
     CARTPOLE_SIM="${CARGO_TARGET_DIR:-$root/target}/debug/cartpole-sim"
 fi
 
-failures=0
-stale=0
+# First the host records every trace; then every firmware is built (`build_all`: several
+# at once), with defmt output too when report.sh asks (FIRMWARE_BUILD_DEFMT=1); then
+# each runs in QEMU and is compared. `runs` holds check_trace's arguments, `|` apart.
+rm -f "$work"/*.built
+runs=()
 car_checks=0
 for scenario in "${scenarios[@]}"; do
     # shellcheck disable=SC2046 # the math choices are words
@@ -146,8 +149,7 @@ for scenario in "${scenarios[@]}"; do
         weights="${weights_override:-results/$scenario.json}"
         (cd "$root" && "$HOST_SIM" trace --scenario "$(scenario_arg "$scenario")" --weights "$weights" --math "$math" \
             --out "$base.trace" >/dev/null)
-        check_trace "$base" "$name" "$(features_for "$math")" 300 trace_controls log_controls \
-            "$scenario $math"
+        runs+=("$base|$name|$(features_for "$math")|300|trace_controls|log_controls|$scenario $math")
     done
 done
 
@@ -159,9 +161,21 @@ for plant_name in "${plant_names[@]}"; do
         (cd "$root" && "$CARTPOLE_SIM" trace --scenario "firmware/traces/$plant_name.toml" \
             --weights "$(plant_weights_for "$plant_name")" --math "$math" --out "$base.trace" \
             >/dev/null)
-        check_trace "$base" "$name" "$(plant_features_for "$math")" 600 plant_controls \
-            plant_log_controls "$plant_name (cart-pole) $math"
+        runs+=("$base|$name|$(plant_features_for "$math")|600|plant_controls|plant_log_controls|$plant_name (cart-pole) $math")
     done
+done
+
+for run in "${runs[@]}"; do
+    IFS='|' read -r base _ features _ <<<"$run"
+    echo "$base|$features|"
+    if [ "${FIRMWARE_BUILD_DEFMT:-}" = 1 ]; then echo "$base|$(with_defmt "$features")|-defmt"; fi
+done | build_all
+
+failures=0
+stale=0
+for run in "${runs[@]}"; do
+    IFS='|' read -r base name features timeout_s host_controls target_controls label <<<"$run"
+    check_trace "$base" "$name" "$features" "$timeout_s" "$host_controls" "$target_controls" "$label"
 done
 
 if [ "$failures" -ne 0 ] || [ "$stale" -ne 0 ]; then

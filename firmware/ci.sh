@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # CI fragment for the firmware, called by .ci/run (from any directory):
 #   bash firmware/ci.sh
-# Installs QEMU and the ARM binutils when missing, checks formatting and lints, builds
-# the firmware (the car's program and the cart-pole's, feature `cartpole`) for every
-# math choice with and without defmt, then runs report.sh, which runs the host/target
-# equality check (check.sh) and writes firmware/REPORT.md.
+# Installs QEMU and the ARM binutils when missing, checks formatting and lints (the car's
+# program and the cart-pole's, feature `cartpole`, every math choice with and without
+# defmt), checks the runner, then runs report.sh, which runs the host/target equality
+# check (check.sh: every program and math choice built with its traces, text and defmt
+# output) and writes firmware/REPORT.md.
 set -euo pipefail
 
 fw="$(cd "$(dirname "$0")" && pwd)"
@@ -39,18 +40,9 @@ for features in "" defmt "mixed-math,defmt" "fast-math,defmt" \
         cargo clippy --quiet --release ${features:+--features "$features"} -- -D warnings
 done
 
-step "builds (default trace per program and math choice, with and without defmt)"
-for program in "" cartpole; do
-    for math in "" mixed-math fast-math; do
-        for output in "" defmt; do
-            features="$program"
-            for f in $math $output; do features="${features:+$features,}$f"; done
-            echo "features: [${features}]"
-            CARGO_TARGET_DIR="$fw_target" \
-                cargo build --quiet --release ${features:+--features "$features"}
-        done
-    done
-done
+# No separate build of each program and math choice: report.sh below builds all twelve
+# (the car's program and the cart-pole's, libm, mixed and fast, text and defmt output),
+# each with its traces, and the lints above check every combination.
 
 step "the runner (run.sh): what a plain cargo run does"
 elf="$fw_target/thumbv7em-none-eabihf/release/ocd-mpc-firmware"

@@ -21,7 +21,8 @@ target_instructions=600000
 target_flash=$((32 * 1024))
 target_ram=$((4 * 1024))
 
-"$fw/check.sh"
+# check.sh builds the defmt firmware of every trace too, beside the text one.
+FIRMWARE_BUILD_DEFMT=1 "$fw/check.sh"
 
 features_for() {
     case "$1" in
