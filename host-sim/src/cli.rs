@@ -8,7 +8,7 @@ use crate::car::report::{
 use crate::car::scenario::Scenario;
 use crate::car::world::{run, wind_sequence, MathChoice, Run};
 use crate::task::{start_seed, Registry, Task, TaskRollout, TaskRun};
-use clap::{Parser, Subcommand, ValueEnum};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand, ValueEnum};
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
@@ -292,8 +292,38 @@ pub fn exit_code(result: Result<(), CliError>) -> ExitCode {
 /// Runs the `host-sim` command line (arguments from the environment) with the plants
 /// and scenarios of `registry`.
 pub fn main(registry: Registry) -> ExitCode {
-    let cli = Cli::parse();
+    let argv0 = std::env::args_os().next();
+    let matches = named(Cli::command(), "host-sim", VERSION, argv0.as_deref()).get_matches();
+    let cli = Cli::from_arg_matches(&matches).unwrap_or_else(|e| e.exit());
     exit_code(execute(&registry, cli))
+}
+
+/// `cmd` (the command line `own`, whose `--version` line is `version`) as the program
+/// started as `argv0` runs it: unchanged for `own` itself; for a program of a plant's
+/// crate built on it (`cartpole-sim`, which calls [`main`]), named by its file, with
+/// `--version` saying what it is built on: `cartpole-sim on host-sim 0.1.0 (git commit
+/// ...)`, not `host-sim 0.1.0`. `tuner::cli::run` does the same for the tuner.
+pub fn named(
+    cmd: clap::Command,
+    own: &'static str,
+    version: &'static str,
+    argv0: Option<&std::ffi::OsStr>,
+) -> clap::Command {
+    let stem = argv0
+        .and_then(|a| std::path::Path::new(a).file_stem())
+        .and_then(|s| s.to_str())
+        .filter(|s| {
+            *s != own && !s.is_empty() && s.len() <= 64 && s.chars().all(|c| c.is_ascii_graphic())
+        });
+    match stem {
+        // Leaked once per process: clap's names are `&'static str` without its
+        // `string` feature.
+        Some(name) => cmd
+            .name(&*Box::leak(name.to_owned().into_boxed_str()))
+            .bin_name(&*Box::leak(name.to_owned().into_boxed_str()))
+            .version(&*Box::leak(format!("on {own} {version}").into_boxed_str())),
+        None => cmd,
+    }
 }
 
 /// What `list` says of the built-in scenarios (on standard error, so that the table

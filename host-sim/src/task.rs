@@ -15,8 +15,9 @@
 //! # Rollouts of a generic plant
 //!
 //! [`simulate`] starts from the given state and, at every step `t = 0 .. steps`, asks
-//! the planner for `u_t`, moves the plant with its own dynamics in `libm` math
-//! (whatever math the planner uses) and adds the true stage cost `w_true . phi(x_{t+1},
+//! the planner for `u_t`, moves the plant with its own dynamics in `libm` math of the
+//! planner's number type ([`WorldReal`]: `f32` whatever math the planner uses, `f64`
+//! for the `f64` reference rollout) and adds the true stage cost `w_true . phi(x_{t+1},
 //! u_t)` (normalized true weights; the same stage structure as the planner's
 //! prediction). A step the planner refuses applies the plant's safe control and is
 //! counted. A non-finite true cost is an error ([`RunError::Diverged`]), never a
@@ -25,7 +26,7 @@
 use crate::rng::Rng;
 use crate::scenario::{field_path, finite_in, Dist, Error as FieldError, Scenario};
 use crate::world::{MathChoice, RunError};
-use mpc_core::{Config, Cost, Libm, Math, Mpc, Plant, Vector};
+use mpc_core::{Config, Cost, Libm, Libm64, Math, Mpc, Plant, Real, Vector};
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
@@ -394,11 +395,36 @@ pub struct PlantFile<P> {
     pub search: Option<SearchDefaults>,
 }
 
+/// The number types a generic plant's world computes in, with the math it computes in:
+/// `f32` in [`Libm`] (the world of the `libm`, `mixed` and `fast` planners) and `f64`
+/// in [`Libm64`] (the reference rollout, `--math f64`: the planner and the world both in
+/// `f64`).
+pub trait WorldReal: Real {
+    /// The math of the world's dynamics and true cost.
+    type World: Math<R = Self>;
+}
+
+impl WorldReal for f32 {
+    type World = Libm;
+}
+
+impl WorldReal for f64 {
+    type World = Libm64;
+}
+
+/// The planner math of a generic plant's rollout: any [`Math`] whose number type is a
+/// [`WorldReal`] (`f32` or `f64`). [`PlantSpec::rollout`] is generic over it, so a plant
+/// written generically over the number type gets the `f64` reference rollout too.
+pub trait PlannerMath: Math<R: WorldReal> {}
+
+impl<M: Math<R: WorldReal>> PlannerMath for M {}
+
 /// A plant of your own, as the simulator and the tuner need it.
 ///
 /// `rollout` builds the planner (`mpc_core::Mpc::new(plant, cost, file.config()?)`) for
 /// the horizon the program is built for and hands it to [`simulate`]; it is generic
-/// over the planner's math, which the tools choose.
+/// over the planner's math, which the tools choose: `libm`, `mixed` and `fast` in `f32`,
+/// and `f64` ([`mpc_core::Libm64`]), the reference a user compares `f32` against.
 pub trait PlantSpec: Send + Sync + Sized + 'static {
     /// The plant's name in scenario files.
     const PLANT: &'static str;
@@ -415,7 +441,7 @@ pub trait PlantSpec: Send + Sync + Sized + 'static {
     fn validate(params: &Self::Params) -> Result<(), FieldError>;
 
     /// One closed-loop rollout of `file` with the planner's math `M`.
-    fn rollout<M: Math<R = f32>>(
+    fn rollout<M: PlannerMath>(
         file: &PlantFile<Self::Params>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError>;
@@ -612,10 +638,13 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
         self.true_weights.values().copied().collect()
     }
 
-    /// The planner's configuration for control vector type `U` (an `f32` vector).
-    pub fn config<U: Vector<f32>>(&self) -> Result<Config<f32, U>, RunError> {
+    /// The planner's configuration for control vector type `U` in number type `R` (the
+    /// file's numbers rounded to `R`: for `f32`, exactly what [`PlantFile::plant_setup`]
+    /// records).
+    pub fn config<R: Real, U: Vector<R>>(&self) -> Result<Config<R, U>, RunError> {
         let mut inits = mpc_core::heapless::Vec::new();
-        for v in self.inits_f32() {
+        for v in &self.planner.inits {
+            let v: Vec<R> = v.iter().map(|x| R::lit(*x)).collect();
             let u = U::from_entries(&v).map_err(|e| RunError::Unsupported(e.to_string()))?;
             inits
                 .push(u)
@@ -623,7 +652,7 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
         }
         Ok(Config {
             iterations: self.planner.iterations,
-            learning_rate: self.learning_rate_f32(),
+            learning_rate: R::lit(self.planner.learning_rate),
             inits,
             warm_start: self.planner.warm_start,
             method: self
@@ -687,7 +716,9 @@ impl<P: Serialize + DeserializeOwned + Clone> PlantFile<P> {
 
 /// One closed-loop rollout of a generic plant (see the module docs): `planner` plans
 /// from the run's start with the run's weights; `context(t, x)` gives the cost's
-/// context at step `t` in state `x`.
+/// context at step `t` in state `x`. The planner's number type is the world's
+/// ([`WorldReal`]); what the rollout records (states, controls, costs) is rounded to
+/// `f32`, and the true cost is summed in `f64`.
 pub fn simulate<P, C, const K: usize, M, F>(
     file: &PlantFile<impl Serialize + DeserializeOwned + Clone>,
     run: &TaskRun<'_>,
@@ -700,9 +731,9 @@ pub fn simulate<P, C, const K: usize, M, F>(
     mut context: F,
 ) -> Result<TaskRollout, RunError>
 where
-    M: Math<R = f32>,
-    P: Plant<f32>,
-    C: Cost<f32, P>,
+    M: PlannerMath,
+    P: Plant<M::R>,
+    C: Cost<M::R, P>,
     F: FnMut(u32, &P::State) -> C::Context<'static>,
 {
     let (states, controls, features) = names;
@@ -718,20 +749,23 @@ where
             got: run.weights.len(),
         });
     }
-    let to = |v: &[f32]| v.to_vec();
-    let weights_f32: Vec<f32> = run.weights.iter().map(|w| *w as f32).collect();
-    let w = C::Features::from_entries(&weights_f32)
-        .map_err(|e| RunError::Unsupported(e.to_string()))?;
+    // The planner's numbers, and what the rollout records of them.
+    let to_r = |v: f64| <M::R as Real>::lit(v);
+    let rec = |v: M::R| v.to_f64() as f32;
+    let weights_r: Vec<M::R> = run.weights.iter().map(|w| to_r(*w)).collect();
+    let w =
+        C::Features::from_entries(&weights_r).map_err(|e| RunError::Unsupported(e.to_string()))?;
     let used = mpc_core::normalized(&w).unwrap_or(C::Features::ZERO);
-    let true_f32: Vec<f32> = file
+    let true_r: Vec<M::R> = file
         .true_weights_for(features)
         .iter()
-        .map(|w| *w as f32)
+        .map(|w| to_r(*w))
         .collect();
-    let true_w = C::Features::from_entries(&true_f32)
+    let true_w = C::Features::from_entries(&true_r)
         .and_then(|w| mpc_core::normalized(&w))
         .map_err(|e| RunError::Unsupported(format!("true weights: {e}")))?;
-    let mut x = P::State::from_entries(run.start).map_err(|_| {
+    let start_r: Vec<M::R> = run.start.iter().map(|x| to_r(f64::from(*x))).collect();
+    let mut x = P::State::from_entries(&start_r).map_err(|_| {
         RunError::Unsupported(format!(
             "a start has {} entries ({}), got {}",
             states.len(),
@@ -739,6 +773,7 @@ where
             run.start.len()
         ))
     })?;
+    type World<M> = <<M as Math>::R as WorldReal>::World;
     let mut stage = [C::STAGE];
     let mut total = 0.0f64;
     let true_raw = file.true_weights_for(features);
@@ -760,41 +795,43 @@ where
             }
         };
         let plant = planner.plant();
-        let next = plant.step::<Libm>(&x, &plant.cache::<Libm>(&x), &u).0;
+        let next = plant
+            .step::<World<M>>(&x, &plant.cache::<World<M>>(&x), &u)
+            .0;
         let cost = planner.cost();
-        cost.prepare::<Libm>(plant, &ctx, tu, &mut stage)
+        cost.prepare::<World<M>>(plant, &ctx, tu, &mut stage)
             .map_err(|e| RunError::Unsupported(format!("the world's context at t = {t}: {e}")))?;
         let params = cost.params(plant);
         let [st] = &stage;
-        let phi = cost.values::<Libm>(&params, st, &next, &u);
+        let phi = cost.values::<World<M>>(&params, st, &next, &u);
         let c = true_w.dot(&phi);
-        let before = cost.values::<Libm>(&params, st, &x, &u);
+        let before = cost.values::<World<M>>(&params, st, &x, &u);
         let c_raw: f64 = true_raw
             .iter()
             .zip(before.entries())
-            .map(|(w, f)| w * f64::from(f))
+            .map(|(w, f)| w * f.to_f64())
             .sum();
         total_raw += c_raw;
         if !c.is_finite() {
             return Err(RunError::Diverged(format!(
-                "the true cost of step {t} is {c} (state {:?})",
-                next.entries().collect::<Vec<f32>>()
+                "the true cost of step {t} is {c:?} (state {:?})",
+                rounded(next.entries())
             )));
         }
-        total += f64::from(c);
+        total += c.to_f64();
         if run.record {
             steps.push(TaskStep {
                 t,
-                state: x.entries().collect(),
-                control: u.entries().collect(),
-                cost: c,
-                next_state: Some(next.entries().collect()),
+                state: rounded(x.entries()),
+                control: rounded(u.entries()),
+                cost: rec(c),
+                next_state: Some(rounded(next.entries())),
                 cost_raw_before: Some(c_raw),
-                features: phi.entries().collect(),
+                features: rounded(phi.entries()),
                 predicted: planner
                     .predicted_states(&x)
                     .iter()
-                    .map(|p| p.entries().collect())
+                    .map(|p| rounded(p.entries()))
                     .collect(),
                 error: fault,
                 fault: fault.map(|f| f.to_string()),
@@ -806,8 +843,8 @@ where
         scenario: file.name.clone(),
         plant: file.plant_name.clone(),
         math: run.math,
-        start: to(run.start),
-        weights: used.entries().collect(),
+        start: run.start.to_vec(),
+        weights: rounded(used.entries()),
         feature_names: features.iter().map(|s| s.to_string()).collect(),
         state_names: states.iter().map(|s| s.to_string()).collect(),
         control_names: controls.iter().map(|s| s.to_string()).collect(),
@@ -825,6 +862,11 @@ where
         planner_steps: file.steps,
         unit_context: std::any::type_name::<C::Context<'static>>() == "()",
     })
+}
+
+/// Entries as a rollout records them: rounded to `f32` (exact for `f32`).
+fn rounded<R: Real>(entries: impl Iterator<Item = R>) -> Vec<f32> {
+    entries.map(|v| v.to_f64() as f32).collect()
 }
 
 /// A [`PlantFile`] of plant `S` as a [`Task`].
@@ -888,10 +930,7 @@ impl<S: PlantSpec> Task for PlantTask<S> {
             MathChoice::Libm => S::rollout::<Libm>(&self.file, run),
             MathChoice::Mixed => S::rollout::<mpc_core::Mixed>(&self.file, run),
             MathChoice::Fast => S::rollout::<mpc_core::Fast>(&self.file, run),
-            MathChoice::F64 => Err(RunError::Unsupported(format!(
-                "f64 math for plant {} (libm, mixed and fast are f32)",
-                S::PLANT
-            ))),
+            MathChoice::F64 => S::rollout::<Libm64>(&self.file, run),
         }
     }
     fn behaviour(&self, rollout: &TaskRollout) -> Vec<String> {

@@ -33,7 +33,7 @@ use crate::search::{
     checkpoint_path, kill_point, write_atomically, Method, OutputLock, Problem, Progress, Search,
     Settings,
 };
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use host_sim::cli::{print_out, CliError};
 use host_sim::task::Registry;
 use host_sim::world::MathChoice;
@@ -391,7 +391,17 @@ where
     I: IntoIterator<Item = T>,
     T: Into<OsString> + Clone,
 {
-    let cli = match Cli::try_parse_from(args) {
+    let args: Vec<OsString> = args.into_iter().map(Into::into).collect();
+    let cmd = host_sim::cli::named(
+        Cli::command(),
+        "tuner",
+        VERSION,
+        args.first().map(|a| a.as_os_str()),
+    );
+    let cli = match cmd
+        .try_get_matches_from(args)
+        .and_then(|m| Cli::from_arg_matches(&m))
+    {
         Ok(cli) => cli,
         Err(e) => {
             let _ = e.print();

@@ -3,8 +3,8 @@
 //! `PlantSpec`, a TOML scenario, a `Registry`), searched, resumed and baked.
 
 use host_sim::scenario::Error as FieldError;
-use host_sim::task::{simulate, PlantFile, PlantSpec, Registry, TaskRollout, TaskRun};
-use host_sim::world::RunError;
+use host_sim::task::{simulate, PlannerMath, PlantFile, PlantSpec, Registry, TaskRollout, TaskRun};
+use host_sim::world::{MathChoice, RunError};
 use mpc_core::autodiff::Lift;
 use mpc_core::{Auto, AutoCost, AutoFeatures, Dynamics, Error, Math, Mpc, Real, SVector};
 use serde::{Deserialize, Serialize};
@@ -100,7 +100,7 @@ impl PlantSpec for PointMass {
         Ok(())
     }
 
-    fn rollout<M: Math<R = f32>>(
+    fn rollout<M: PlannerMath>(
         file: &PlantFile<Mass>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError> {
@@ -212,6 +212,35 @@ fn a_search_of_the_plant_improves_on_the_true_weights_and_repeats_bit_for_bit() 
     // The car's registry does not know the plant.
     let e = tuner::search::search(settings(20)).expect_err("unknown scenario");
     assert!(e.to_string().contains("no scenario `reach`"), "{e}");
+}
+
+/// A plant written generically over the number type is searched in `f64` too (the
+/// reference of the `f32` controller): the result records the math, and its best
+/// rolls out again to its fitness in that math, as `tuner bake` checks it.
+#[test]
+fn the_plant_is_searched_in_f64_math_and_the_result_verifies() {
+    let mut s = settings(14);
+    s.math = MathChoice::F64;
+    let r = search_with_registry(&registry(), s).expect("an f64 search");
+    assert_eq!(r.settings.math, MathChoice::F64);
+    let f32_run = search_with_registry(&registry(), settings(14)).expect("search");
+    assert_ne!(
+        r.baseline.fitness.to_bits(),
+        f32_run.baseline.fitness.to_bits()
+    );
+    let rel = (r.baseline.fitness - f32_run.baseline.fitness).abs() / f32_run.baseline.fitness;
+    assert!(
+        rel < 1e-3,
+        "{} {}",
+        r.baseline.fitness,
+        f32_run.baseline.fitness
+    );
+    let d = dir("f64");
+    let out = d.join("reach-f64.json");
+    std::fs::write(&out, r.to_json()).expect("write");
+    tuner::bake::load_with_registry(&registry(), std::slice::from_ref(&out))
+        .expect("the f64 result verifies");
+    let _ = std::fs::remove_dir_all(&d);
 }
 
 #[test]

@@ -3,9 +3,11 @@
 
 use crate::{CartPole, SwingUp, FEATURES, HORIZON};
 use host_sim::scenario::Error as FieldError;
-use host_sim::task::{simulate, PlantFile, PlantSpec, Sketch, TaskOutcome, TaskRollout, TaskRun};
+use host_sim::task::{
+    simulate, PlannerMath, PlantFile, PlantSpec, Sketch, TaskOutcome, TaskRollout, TaskRun,
+};
 use host_sim::world::RunError;
-use mpc_core::{Auto, AutoFeatures, Math, Mpc};
+use mpc_core::{Auto, AutoFeatures, Mpc};
 
 /// The cart-pole as a plant of the `host-sim` and `tuner` command lines.
 #[derive(Clone, Copy, Debug)]
@@ -39,7 +41,7 @@ impl PlantSpec for CartPoleSpec {
         Ok(())
     }
 
-    fn rollout<M: Math<R = f32>>(
+    fn rollout<M: PlannerMath>(
         file: &PlantFile<CartPole>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError> {

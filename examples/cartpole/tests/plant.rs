@@ -4,6 +4,7 @@
 
 use cartpole::{registry, CartPole, CartPoleSpec, SwingUp, HORIZON};
 use host_sim::task::{PlantFile, TaskRun};
+use host_sim::world::MathChoice;
 use mpc_core::check::{check_gradient, Ranges};
 use mpc_core::{Auto, AutoFeatures, Config, Libm64, Mpc, SVector};
 
@@ -97,6 +98,77 @@ fn rollouts_are_deterministic_and_cost_what_their_steps_add_up_to() {
     assert!(task.rollout(&windy).is_err());
 }
 
+/// `--math f64`: the planner and the world of a plant written generically over the
+/// number type run in `f64` (the reference a user compares the `f32` controller
+/// against), with no code of the plant's own for it.
+#[test]
+fn the_f64_reference_rollout_runs_the_same_plant_in_f64() {
+    let task = registry().load("cartpole-swingup").unwrap();
+    let start = task.nominal_start();
+    let w = task.true_weights();
+    let mut run = TaskRun::new(&w, &start);
+    run.record = true;
+    let f32_run = task.rollout(&run).unwrap();
+    run.math = MathChoice::F64;
+    let a = task.rollout(&run).unwrap();
+    let b = task.rollout(&run).unwrap();
+    assert_eq!(a.math, MathChoice::F64);
+    assert_eq!(a.true_cost.to_bits(), b.true_cost.to_bits());
+    let (s32, s64) = (&f32_run.outcomes[0].steps, &a.outcomes[0].steps);
+    assert_eq!(s64.len(), 160);
+    // Computed in f64, not in f32 again. From the bottom at rest the swing-up's first
+    // push is a tie between left and right that rounding decides (+3 N in f32, -3 N in
+    // f64 here), so compare from a state of the f32 swing-up where the control is not
+    // at its limit: the first plan is the same to a part in a thousand, not to the bit.
+    let calm = s32
+        .iter()
+        .find(|s| s.control[0].abs() < 2.5)
+        .expect("an unsaturated step");
+    let mut from = TaskRun::new(&w, &calm.state);
+    from.record = true;
+    let c32 = task.rollout(&from).unwrap().outcomes[0].steps[0].control[0];
+    from.math = MathChoice::F64;
+    let c64 = task.rollout(&from).unwrap().outcomes[0].steps[0].control[0];
+    assert_eq!(c32.to_bits(), calm.control[0].to_bits());
+    assert_ne!(c32.to_bits(), c64.to_bits(), "{c32} {c64}");
+    assert!((c32 - c64).abs() <= 1e-3 * c32.abs(), "{c32} {c64}");
+    let rel = (a.true_cost - f32_run.true_cost).abs() / f32_run.true_cost;
+    assert!(
+        rel < 0.05,
+        "f64 {} against f32 {}",
+        a.true_cost,
+        f32_run.true_cost
+    );
+    assert_eq!(task.reached(&a), Some(vec![true]));
+    // The recorded costs still add up to the true cost, and the raw convention is there.
+    let sum: f64 = s64.iter().map(|s| f64::from(s.cost)).sum();
+    assert!((sum - a.true_cost).abs() <= 1e-4 * a.true_cost);
+    assert!(a.outcomes[0]
+        .true_cost_raw_before
+        .is_some_and(f64::is_finite));
+    // And on the command line: the rollout's JSON is the same one.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cartpole-sim"))
+        .args([
+            "run",
+            "--scenario",
+            "cartpole-swingup",
+            "--math",
+            "f64",
+            "--json",
+            "-",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    assert_eq!(v["math"], "f64");
+    assert_eq!(v["true_cost"].as_f64(), Some(a.true_cost));
+}
+
 #[test]
 fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
     let bin = env!("CARGO_BIN_EXE_cartpole-sim");
@@ -121,6 +193,26 @@ fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
     assert_eq!(v["plant"], "cartpole");
     assert_eq!(v["feature_names"][4], "energy");
     assert!(String::from_utf8_lossy(&out.stderr).contains("true cost"));
+    // Each program says its own name, and what it is built on.
+    for (program, on) in [
+        (bin, "host-sim"),
+        (env!("CARGO_BIN_EXE_cartpole-tuner"), "tuner"),
+    ] {
+        let v = std::process::Command::new(program)
+            .arg("--version")
+            .output()
+            .unwrap();
+        let line = String::from_utf8_lossy(&v.stdout).into_owned();
+        let name = std::path::Path::new(program)
+            .file_stem()
+            .unwrap()
+            .to_str()
+            .unwrap();
+        assert!(
+            v.status.success() && line.starts_with(&format!("{name} on {on} 0.")),
+            "{line}"
+        );
+    }
     // The summary names the weights once ("true weights", not "true weights weights").
     let summary = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(

@@ -6,7 +6,7 @@
 
 use cartpole::{registry, CartPole, SwingUp, FEATURES, HORIZON};
 use host_sim::scenario::Error as FieldError;
-use host_sim::task::{simulate, PlantFile, PlantSpec, TaskRollout, TaskRun};
+use host_sim::task::{simulate, PlannerMath, PlantFile, PlantSpec, TaskRollout, TaskRun};
 use host_sim::trace::PlantTrace;
 use host_sim::world::RunError;
 use host_sim::MathChoice;
@@ -202,7 +202,7 @@ impl PlantSpec for TrackingSpec {
         Ok(())
     }
 
-    fn rollout<M: Math<R = f32>>(
+    fn rollout<M: PlannerMath>(
         file: &PlantFile<CartPole>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError> {
