@@ -98,7 +98,8 @@ fn a_replay_refuses_a_planner_that_does_not_fit_the_trace() {
         Mpc::new(Auto(p), AutoFeatures(SwingUp(p)), config.clone());
     let e = trace.replay(libm).expect_err("other math").to_string();
     assert!(e.contains("recorded with mixed math"), "{e}");
-    let short: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 10, Mixed> =
+    // (Horizon 2: every planner type here is compiled in full at opt-level 3.)
+    let short: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<SwingUp, 6>, 2, Mixed> =
         Mpc::new(Auto(p), AutoFeatures(SwingUp(p)), config);
     let e = trace.replay(short).expect_err("other horizon").to_string();
     assert!(e.contains("horizon 20"), "{e}");
@@ -188,6 +189,11 @@ impl<R: Real> AutoCost<R, 4, 1, 6> for Tracking {
     }
 }
 
+/// The tracking plant's horizon: short, because its planner is compiled in full for
+/// each of the four maths at opt-level 3 (with the swing-up's horizon 20 this file took
+/// 210 s to compile, the longest unit of a cold `cargo test`).
+const TRACKING_K: usize = 2;
+
 /// A plant whose cost takes a context: it runs, but it cannot be traced.
 struct TrackingSpec;
 
@@ -206,7 +212,7 @@ impl PlantSpec for TrackingSpec {
         file: &PlantFile<CartPole>,
         run: &TaskRun<'_>,
     ) -> Result<TaskRollout, RunError> {
-        let planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<Tracking, 6>, HORIZON, M> = Mpc::new(
+        let planner: Mpc<Auto<CartPole, 4, 1>, AutoFeatures<Tracking, 6>, TRACKING_K, M> = Mpc::new(
             Auto(file.plant),
             AutoFeatures(Tracking(file.plant)),
             file.config()?,
@@ -225,7 +231,11 @@ impl PlantSpec for TrackingSpec {
 fn a_cost_with_a_context_is_refused_with_a_clear_error() {
     let registry = host_sim::Registry::car().with::<TrackingSpec>(&[]);
     let task = registry
-        .parse(&SHORT.replace("plant = \"cartpole\"", "plant = \"tracking\""))
+        .parse(
+            &SHORT
+                .replace("plant = \"cartpole\"", "plant = \"tracking\"")
+                .replace("horizon = 20", &format!("horizon = {TRACKING_K}")),
+        )
         .expect("a tracking scenario");
     let start = task.nominal_start();
     assert!(task.rollout(&TaskRun::new(&WEIGHTS, &start)).is_ok());
