@@ -751,7 +751,6 @@ where
     }
     // The planner's numbers, and what the rollout records of them.
     let to_r = |v: f64| <M::R as Real>::lit(v);
-    let rec = |v: M::R| v.to_f64() as f32;
     let weights_r: Vec<M::R> = run.weights.iter().map(|w| to_r(*w)).collect();
     let w =
         C::Features::from_entries(&weights_r).map_err(|e| RunError::Unsupported(e.to_string()))?;
@@ -824,7 +823,7 @@ where
                 t,
                 state: rounded(x.entries()),
                 control: rounded(u.entries()),
-                cost: rec(c),
+                cost: to_f32(c),
                 next_state: Some(rounded(next.entries())),
                 cost_raw_before: Some(c_raw),
                 features: rounded(phi.entries()),
@@ -864,9 +863,14 @@ where
     })
 }
 
-/// Entries as a rollout records them: rounded to `f32` (exact for `f32`).
+/// A number as a rollout records it: rounded to `f32` (exact for `f32`).
+fn to_f32<R: Real>(v: R) -> f32 {
+    v.to_f64() as f32
+}
+
+/// Entries as a rollout records them ([`to_f32`] each).
 fn rounded<R: Real>(entries: impl Iterator<Item = R>) -> Vec<f32> {
-    entries.map(|v| v.to_f64() as f32).collect()
+    entries.map(to_f32).collect()
 }
 
 /// A [`PlantFile`] of plant `S` as a [`Task`].

@@ -98,6 +98,21 @@ fn rollouts_are_deterministic_and_cost_what_their_steps_add_up_to() {
     assert!(task.rollout(&windy).is_err());
 }
 
+/// `cartpole-sim run --scenario cartpole-swingup <extra> --json -`, which must succeed:
+/// its standard output, which must be JSON alone, and its standard error (the summary).
+fn sim_json(extra: &[&str]) -> (serde_json::Value, String) {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cartpole-sim"))
+        .args(["run", "--scenario", "cartpole-swingup"])
+        .args(extra)
+        .args(["--json", "-"])
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(out.status.success(), "{stderr}");
+    let v = serde_json::from_slice(&out.stdout).expect("stdout is JSON only");
+    (v, stderr)
+}
+
 /// `--math f64`: the planner and the world of a plant written generically over the
 /// number type run in `f64` (the reference a user compares the `f32` controller
 /// against), with no code of the plant's own for it.
@@ -147,24 +162,7 @@ fn the_f64_reference_rollout_runs_the_same_plant_in_f64() {
         .true_cost_raw_before
         .is_some_and(f64::is_finite));
     // And on the command line: the rollout's JSON is the same one.
-    let out = std::process::Command::new(env!("CARGO_BIN_EXE_cartpole-sim"))
-        .args([
-            "run",
-            "--scenario",
-            "cartpole-swingup",
-            "--math",
-            "f64",
-            "--json",
-            "-",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("JSON");
+    let (v, _) = sim_json(&["--math", "f64"]);
     assert_eq!(v["math"], "f64");
     assert_eq!(v["true_cost"].as_f64(), Some(a.true_cost));
 }
@@ -172,27 +170,10 @@ fn the_f64_reference_rollout_runs_the_same_plant_in_f64() {
 #[test]
 fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
     let bin = env!("CARGO_BIN_EXE_cartpole-sim");
-    let out = std::process::Command::new(bin)
-        .args([
-            "run",
-            "--scenario",
-            "cartpole-swingup",
-            "--seed",
-            "2",
-            "--json",
-            "-",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    let v: serde_json::Value = serde_json::from_slice(&out.stdout).expect("stdout is JSON only");
+    let (v, summary) = sim_json(&["--seed", "2"]);
     assert_eq!(v["plant"], "cartpole");
     assert_eq!(v["feature_names"][4], "energy");
-    assert!(String::from_utf8_lossy(&out.stderr).contains("true cost"));
+    assert!(summary.contains("true cost"));
     // Each program says its own name, and what it is built on.
     for (program, on) in [
         (bin, "host-sim"),
@@ -214,7 +195,6 @@ fn the_command_line_runs_the_plant_and_keeps_json_alone_on_stdout() {
         );
     }
     // The summary names the weights once ("true weights", not "true weights weights").
-    let summary = String::from_utf8_lossy(&out.stderr).into_owned();
     assert!(
         summary.contains("(plant cartpole), true weights\n")
             && !summary.contains("weights weights"),
